@@ -1,0 +1,29 @@
+# Set-up is part of every target: the virtual environment is created and the package
+# installed on first use (and re-installed when pyproject.toml changes).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= out
+
+.PHONY: demo test bench install clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/jaxtraj solve --world simple2 --points 30 --guess position --json $(OUT)/demo_simple2.json --plot $(OUT)/demo_simple2.png
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench_nlp.py
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -1,0 +1,35 @@
+"""jaxtraj: UAV trajectory planning by Chebyshev pseudospectral optimal control (JAX + IPOPT).
+
+Importing jaxtraj enables float64 in JAX (the NLP needs it).
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from .guess import Guess, simple_guess  # noqa: E402
+from .levels import position_guess  # noqa: E402
+from .mesh import Mesh  # noqa: E402
+from .ocp import OCP  # noqa: E402
+from .quadrotor import CRAZYFLIE, Crazyflie  # noqa: E402
+from .solution import Solution  # noqa: E402
+from .solver import solve  # noqa: E402
+from .uav import uav_problem  # noqa: E402
+from .worlds import World, available_worlds, load_world  # noqa: E402
+
+__all__ = [
+    "CRAZYFLIE",
+    "Crazyflie",
+    "Guess",
+    "Mesh",
+    "OCP",
+    "Solution",
+    "World",
+    "available_worlds",
+    "load_world",
+    "position_guess",
+    "simple_guess",
+    "solve",
+    "uav_problem",
+]
+__version__ = "0.1.0"

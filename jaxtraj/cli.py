@@ -1,0 +1,149 @@
+"""Command line: ``jaxtraj worlds``, ``jaxtraj solve`` (also ``python -m jaxtraj``).
+
+Errors in the input (unknown world, bad option values) print one line and exit with
+status 2. ``solve`` exits with 0 when IPOPT converged and 1 when it did not (the JSON
+then says ``"success": false`` and why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+
+__all__ = ["main", "solve_report"]
+
+
+def _ipopt_option(text: str) -> tuple[str, Any]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"IPOPT option must be KEY=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    for cast in (int, float):
+        try:
+            return key, cast(value)
+        except ValueError:
+            pass
+    return key, value
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("worlds", help="list the built-in worlds")
+
+    solve = sub.add_parser("solve", help="solve one fixed-mesh NLP")
+    solve.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
+    solve.add_argument("--points", type=int, default=30, help="CGL points per segment (default 30)")
+    solve.add_argument("--segments", type=int, default=1, help="number of equal segments (1 = PSM, default)")
+    solve.add_argument("--guess", default="simple", choices=("simple", "position"), help="initial guess level")
+    solve.add_argument("--hessian", default="exact", choices=("exact", "limited-memory"))
+    solve.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter")
+    solve.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE")
+    solve.add_argument("--json", type=Path, help="write the report to this JSON file")
+    solve.add_argument("--plot", type=Path, help="write the top-view figure to this PNG file")
+    solve.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
+    return parser
+
+
+def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
+    """The JSON report of a UAV solve (see the README for the fields)."""
+    from .solution import dense_times
+    from .uav import clearance, quaternion_norm_error
+
+    t_dense = dense_times(solution.mesh, solution.break_times)
+    x_dense = solution.state(t_dense)
+    summary = solution.summary()
+    report = {
+        "world": world.name,
+        "method": "psm" if solution.mesh.n_segments == 1 else "psem",
+        "guess": guess_label,
+        **{k: summary[k] for k in ("success", "status", "message", "objective", "tf", "nlp_iterations")},
+        **{k: summary[k] for k in ("points", "segments", "variables", "constraints")},
+        **{k: summary[k] for k in ("jacobian_nonzeros", "hessian_nonzeros", "max_defect", "sum_violation")},
+        "obstacle_violation": summary["path_violation"],
+        "obstacle_violation_dense": summary["path_violation_dense"],
+        "min_clearance_dense": float(clearance(world, x_dense[:, :3]).min()),
+        "quaternion_norm_error": quaternion_norm_error(solution.states),
+        "quaternion_norm_error_dense": quaternion_norm_error(x_dense),
+        "time": summary["time"],
+        "trajectory": {
+            "t": solution.times.tolist(),
+            "x": solution.states.tolist(),
+            "u": solution.controls.tolist(),
+        },
+    }
+    return report
+
+
+def _guess(level: str, world, problem):
+    from .guess import simple_guess
+    from .levels import position_guess
+
+    if level == "simple":
+        return simple_guess(problem)
+    waypoints = world.cells_to_metres(world.lazy_theta_path_cells)
+    return position_guess(waypoints, world.start, world.goal)
+
+
+def _solve(args) -> int:
+    from .mesh import Mesh
+    from .solver import solve
+    from .uav import uav_problem
+    from .worlds import load_world
+
+    world = load_world(args.world)
+    mesh = Mesh.uniform(args.segments, args.points)
+    problem = uav_problem(world)
+    guess = _guess(args.guess, world, problem)
+    options: dict[str, Any] = {"hessian_approximation": args.hessian}
+    if args.max_iter is not None:
+        options["max_iter"] = args.max_iter
+    options.update(dict(args.ipopt))
+    solution = solve(problem, mesh, guess, options)
+    report = solve_report(solution, world, args.guess)
+    status = "converged" if solution.success else "NOT CONVERGED"
+    print(
+        f"{world.name}: {status} ({solution.message}) J={solution.objective:.6g} tf={solution.tf:.4g}s "
+        f"iterations={solution.iterations} min clearance (dense)={report['min_clearance_dense']:.3g} m "
+        f"compile={solution.timings.compile_s:.2f}s solve={solution.timings.solve_s:.2f}s"
+    )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        from .plot import plot_trajectory_xy
+
+        waypoints = world.cells_to_metres(world.lazy_theta_path_cells) if args.guess == "position" else None
+        print(f"wrote {plot_trajectory_xy(solution, world, args.plot, waypoints=waypoints)}")
+    return 0 if solution.success else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``jaxtraj`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    from .worlds import WorldError, available_worlds, load_world
+
+    try:
+        if args.command == "worlds":
+            for name in available_worlds():
+                w = load_world(name)
+                print(f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} {len(w.obstacle_centres):4d} obstacles")
+            return 0
+        if not getattr(args, "no_cache", False):
+            from .cache import enable_compilation_cache
+
+            enable_compilation_cache()
+        if args.command == "solve":
+            return _solve(args)
+    except (WorldError, ValueError) as exc:
+        print(f"jaxtraj: error: {exc}", file=sys.stderr)
+        return 2
+    raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

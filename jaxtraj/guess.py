@@ -1,0 +1,112 @@
+"""Initial guesses: trajectories on [0, t_f] that the solver samples at the mesh nodes.
+
+A :class:`Guess` is a final time and two functions of time. It can come from arrays on
+any time grid (linear interpolation), from an earlier solution (its own polynomial
+interpolant: the warm start of mesh refinement), or from a named level. The only level
+that needs nothing but the OCP is ``"simple"`` (the paper's straight-line interpolation
+between the boundary values); the path-based levels build on the planner.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .ocp import OCP
+
+__all__ = ["Guess", "simple_guess", "resolve_guess", "LEVELS"]
+
+LEVELS = ("simple",)
+
+TimeFunction = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Guess:
+    """An initial guess.
+
+    Attributes:
+        tf: final time of the guess (s); the mesh's break times are ``fractions * tf``.
+        state: ``times (K,) -> states (K, n_x)``.
+        control: ``times (K,) -> controls (K, n_u)``.
+        label: what it is, for reports.
+    """
+
+    tf: float
+    state: TimeFunction
+    control: TimeFunction
+    label: str = "arrays"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.tf) and self.tf > 0):
+            raise ValueError(f"a guess needs a finite positive final time, got tf={self.tf!r}")
+
+    @classmethod
+    def from_arrays(cls, t, x, u, label: str = "arrays") -> "Guess":
+        """Guess from samples: times ``t`` (K,), states ``x`` (K, n_x), controls ``u`` (K, n_u).
+
+        Times must be strictly increasing and start at 0; values in between are linearly
+        interpolated and held constant beyond the ends.
+        """
+        t = np.asarray(t, dtype=float)
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        if t.ndim != 1 or t.size < 2:
+            raise ValueError(f"guess times must be a vector of at least 2 samples, got shape {t.shape}")
+        if abs(t[0]) > 0 or np.any(np.diff(t) <= 0):
+            raise ValueError("guess times must start at 0 and increase strictly")
+        for name, arr in (("states", x), ("controls", u)):
+            if arr.shape[0] != t.size:
+                raise ValueError(f"guess {name} need one row per time ({t.size}), got shape {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"guess {name} contain non-finite values")
+
+        def linear(values):
+            return lambda times: np.stack(
+                [np.interp(np.asarray(times, float), t, values[:, c]) for c in range(values.shape[1])], axis=-1
+            )
+
+        return cls(float(t[-1]), linear(x), linear(u), label)
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States ``(K, n_x)`` and controls ``(K, n_u)`` at ``times`` (K,)."""
+        times = np.asarray(times, dtype=float)
+        return np.asarray(self.state(times), float), np.asarray(self.control(times), float)
+
+
+def _fill_free(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Replace NaN (free) boundary values by the middle of finite bounds, else a finite bound, else 0."""
+    lo, hi = np.isfinite(lower), np.isfinite(upper)
+    mid = np.zeros_like(values)
+    both = lo & hi
+    mid[both] = 0.5 * (lower[both] + upper[both])
+    mid[lo & ~hi] = np.maximum(lower[lo & ~hi], 0.0)
+    mid[hi & ~lo] = np.minimum(upper[hi & ~lo], 0.0)
+    return np.where(np.isnan(values), mid, values)
+
+
+def simple_guess(problem: OCP) -> Guess:
+    """The paper's simple guess: straight lines between the boundary states and controls.
+
+    ``t_f = (tf_min + tf_max) / 2`` (90 s for the UAV problem); where ``tf_max`` is
+    infinite, ``max(2 tf_min, 1)``. Free boundary values are replaced by the middle of
+    their bounds (or 0).
+    """
+    tf_min, tf_max = problem.tf_bounds
+    tf = 0.5 * (tf_min + tf_max) if np.isfinite(tf_max) else max(2.0 * tf_min, 1.0)
+    x0 = _fill_free(problem.initial_state, problem.state_lower, problem.state_upper)
+    xf = _fill_free(problem.final_state, problem.state_lower, problem.state_upper)
+    u0 = _fill_free(problem.initial_control, problem.control_lower, problem.control_upper)
+    uf = _fill_free(problem.final_control, problem.control_lower, problem.control_upper)
+    return Guess.from_arrays([0.0, tf], np.stack([x0, xf]), np.stack([u0, uf]), label="simple")
+
+
+def resolve_guess(problem: OCP, guess: "Guess | str") -> Guess:
+    """A :class:`Guess` as given, or the named generic level (``"simple"``)."""
+    if isinstance(guess, Guess):
+        return guess
+    if guess == "simple":
+        return simple_guess(problem)
+    raise ValueError(f"unknown guess {guess!r}: pass a Guess or one of {LEVELS}")

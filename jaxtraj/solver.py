@@ -1,0 +1,105 @@
+"""``solve``: one fixed-mesh NLP from an OCP, a mesh and a guess."""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from .guess import Guess, resolve_guess
+from .ipopt import run_ipopt
+from .mesh import Mesh
+from .ocp import OCP
+from .solution import Solution, Timings, compute_metrics, dense_times
+from .transcription import NLP, BlockPatterns, block_patterns, transcribe
+
+__all__ = ["solve", "build_nlp", "initial_point"]
+
+# Block patterns depend only on the problem's functions; detecting them costs a few eager
+# JAX evaluations, so keep them per problem (saves time only, never changes a result).
+_PATTERNS: "weakref.WeakKeyDictionary[OCP, BlockPatterns]" = weakref.WeakKeyDictionary()
+
+
+def build_nlp(problem: OCP, mesh: Mesh, time_scale: float = 1.0) -> NLP:
+    """Transcribe ``problem`` on ``mesh`` (block patterns cached per problem)."""
+    if problem not in _PATTERNS:
+        _PATTERNS[problem] = block_patterns(problem)
+    return transcribe(problem, mesh, time_scale=time_scale, patterns=_PATTERNS[problem])
+
+
+def initial_point(nlp: NLP, guess: Guess) -> np.ndarray:
+    """Scaled NLP point from a guess: break times ``fractions * tf``, nodes sampled from the guess."""
+    breaks = nlp.mesh.break_fractions() * guess.tf
+    states, controls = guess.sample(nlp.mesh.node_times(breaks))
+    nx, nu = nlp.problem.n_states, nlp.problem.n_controls
+    if states.shape != (nlp.n_nodes, nx) or controls.shape != (nlp.n_nodes, nu):
+        raise ValueError(
+            f"the guess returned states {states.shape} and controls {controls.shape}; "
+            f"expected ({nlp.n_nodes}, {nx}) and ({nlp.n_nodes}, {nu})"
+        )
+    return nlp.pack(states, controls, breaks[1:])
+
+
+def solve(
+    problem: OCP,
+    mesh: Mesh,
+    guess: Guess | str = "simple",
+    options: Mapping[str, Any] | None = None,
+    multipliers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> Solution:
+    """Solve ``problem`` on a fixed ``mesh`` with IPOPT.
+
+    Args:
+        problem: the OCP.
+        mesh: segments and CGL points (``Mesh.single(n)`` for PSM).
+        guess: a :class:`~jaxtraj.guess.Guess` (e.g. ``Guess.from_arrays(t, x, u)``) or
+            ``"simple"``.
+        options: IPOPT options overriding :data:`jaxtraj.ipopt.DEFAULT_OPTIONS`;
+            ``{"hessian_approximation": "limited-memory"}`` replaces the exact Hessian by L-BFGS.
+        multipliers: duals of an earlier solve of an NLP of the same size (warm start).
+
+    Returns:
+        A :class:`~jaxtraj.solution.Solution`. ``success`` is true only when IPOPT
+        reports ``Solve_Succeeded``; otherwise ``status`` and ``message`` say what happened.
+    """
+    start = time.perf_counter()
+    guess = resolve_guess(problem, guess)
+    nlp = build_nlp(problem, mesh, time_scale=guess.tf)
+    z0 = initial_point(nlp, guess)
+    exact_hessian = (options or {}).get("hessian_approximation", "exact") == "exact"
+    compile_start = time.perf_counter()
+    nlp.warm_up(z0, exact_hessian=exact_hessian)
+    compile_s = time.perf_counter() - compile_start
+    result = run_ipopt(nlp, z0, options, multipliers=multipliers)
+    states, controls, breaks = nlp.unpack(result.z)
+    defects = nlp.defects(result.z)
+    partial = Solution(
+        problem=problem,
+        mesh=mesh,
+        break_times=breaks,
+        times=mesh.node_times(breaks),
+        states=states,
+        controls=controls,
+        objective=result.objective,
+        status=result.status,
+        message=result.message,
+        success=result.success,
+        iterations=result.iterations,
+        timings=Timings(compile_s, result.solve_s, 0.0, result.callback_s),
+        metrics=None,  # type: ignore[arg-type]  (filled below: needs the interpolants)
+        nlp_size={
+            "variables": nlp.n_variables,
+            "constraints": nlp.n_constraints,
+            "jacobian_nonzeros": int(nlp.jacobian_rows.size),
+            "hessian_nonzeros": int(nlp.hessian_rows.size),
+        },
+        multipliers=(result.constraint_multipliers, result.lower_multipliers, result.upper_multipliers),
+        guess_label=guess.label,
+    )
+    path_dense = partial.path_values(dense_times(mesh, breaks)) if problem.n_path else None
+    metrics = compute_metrics(problem, states, controls, defects, path_dense)
+    timings = Timings(compile_s, result.solve_s, time.perf_counter() - start, result.callback_s)
+    return replace(partial, metrics=metrics, timings=timings)

@@ -1,0 +1,143 @@
+"""The paper's UAV trajectory-planning OCP for a :class:`~jaxtraj.worlds.World`.
+
+Criterion (paper eqs. 8–9), with fixed targets ``x_f`` (goal hover) and ``u_f = [m g, 0, 0, 0]``::
+
+    L = (x~ - x~_f)^T Q (x~ - x~_f) + Q_q (1 - q_w / |q|) + (u - u_f)^T R (u - u_f)
+
+where ``x~ = [r, v, omega]``. The paper's attitude term is ``|1 - q^T q_f|`` with
+``q_f = [1, 0, 0, 0]``; that absolute value is not differentiable where it vanishes (at the
+boundary nodes). For a unit ``q`` with ``q_w >= 0`` it equals ``1 - q_w / |q|``, which is
+smooth, non-negative and invariant to the scale of ``q`` — so the optimiser cannot lower it
+by letting ``|q|`` grow, as it could with the bare ``1 - q_w``.
+
+Where we differ from the paper's literal NLP, and why:
+
+* **No unit-norm equality at every node.** Collocating ``q' = 1/2 Gamma(q)^T omega`` at every
+  node already gives ``q_j^T (D q)_j = 0`` (since ``Gamma(q) q = 0``), i.e. ``s = |p|^2 - 1``
+  of the interpolating polynomial ``p`` has ``s' = 0`` at all N nodes; adding ``s = 0`` at all
+  N nodes gives 2N conditions on a polynomial of degree 2N - 2, so ``s == 0``, which only a
+  constant ``p`` satisfies: the literal NLP admits no attitude change and is infeasible for
+  a sideways flight. We impose the norm where ``q`` is not otherwise determined — at the
+  boundary nodes, whose values are fixed — and use ``q / |q|`` in the rotation and the
+  criterion. :func:`quaternion_norm_error` reports the achieved ``max ||q| - 1|``.
+  ``literal_quaternion_norm=True`` builds the paper's form (for the test that shows it fails).
+* **No ``q_w <= 1``, ``|q_i| <= 1`` bounds.** They only restate a unit norm, and ``q_w <= 1``
+  is active at hover (the boundary values), which degenerates IPOPT's barrier. We keep
+  ``q_w >= 0`` (the hemisphere of ``q_f``).
+* **Obstacles** are the unique obstacle cells of the world (the files of ``orchard`` and
+  ``forest`` repeat cells; repeated rows would make the constraint Jacobian rank deficient).
+  2D worlds: columns, ``(x - x_o)^2 + (y - y_o)^2 >= (r_obs + r_safe)^2``; 3D worlds: spheres.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import quadrotor
+from .ocp import OCP
+from .quadrotor import CRAZYFLIE, Crazyflie
+from .worlds import World
+
+__all__ = ["uav_problem", "clearance", "quaternion_norm_error"]
+
+
+def _running_cost(x, u, p):
+    q = x[6:10]
+    dx = jnp.concatenate([x[0:6], x[10:13]]) - p["target_state"]
+    du = u - p["target_control"]
+    attitude = 1.0 - q[0] / jnp.sqrt(jnp.dot(q, q))
+    return dx @ (p["Q"] * dx) + p["Q_q"] * attitude + du @ (p["R"] * du)
+
+
+def _obstacle_constraints(x, u, p):
+    centres = p["obstacle_centres"]
+    d = x[None, : centres.shape[1]] - centres
+    return jnp.sum(d * d, axis=1) - p["keep_out_radius"] ** 2
+
+
+def _obstacle_and_norm_constraints(x, u, p):
+    q = x[6:10]
+    return jnp.concatenate([_obstacle_constraints(x, u, p), jnp.array([jnp.dot(q, q) - 1.0])])
+
+
+def _norm_constraint(x, u, p):
+    q = x[6:10]
+    return jnp.array([jnp.dot(q, q) - 1.0])
+
+
+def uav_problem(world: World, model: Crazyflie = CRAZYFLIE, literal_quaternion_norm: bool = False) -> OCP:
+    """The paper's OCP for ``world``: hover to hover, free ``t_f`` in ``[0, model.tf_max]``.
+
+    Args:
+        world: the scenario (start, goal, obstacles, position bounds).
+        model: quadrotor parameters and weights.
+        literal_quaternion_norm: build the paper's literal NLP instead (``|q| = 1`` at every
+            node and the bounds ``q_w <= 1``, ``|q_i| <= 1``); it is infeasible for any
+            flight that needs to tilt (see the module docstring).
+    """
+    hover_u = quadrotor.hover_control(model)
+    params = {
+        **model.as_arrays(),
+        "target_state": jnp.concatenate([jnp.asarray(world.goal), jnp.zeros(6)]),
+        "target_control": jnp.asarray(hover_u),
+        "Q": jnp.asarray(model.Q),
+        "Q_q": jnp.asarray(model.Q_q),
+        "R": jnp.asarray(model.R),
+        "obstacle_centres": jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension),
+        "keep_out_radius": jnp.asarray(world.keep_out_radius),
+    }
+    vmax = model.velocity_max
+    q_upper = 1.0 if literal_quaternion_norm else np.inf
+    q_lower_vec = -1.0 if literal_quaternion_norm else -np.inf
+    state_lower = np.concatenate(
+        [world.position_bounds[:, 0], [-vmax] * 3, [0.0], [q_lower_vec] * 3, [-np.inf] * 3]
+    )
+    state_upper = np.concatenate([world.position_bounds[:, 1], [vmax] * 3, [q_upper] * 4, [np.inf] * 3])
+    n_obs = len(world.obstacle_centres)
+    if literal_quaternion_norm:
+        path = _obstacle_and_norm_constraints if n_obs else _norm_constraint
+        path_lower = np.concatenate([np.zeros(n_obs), [0.0]])
+        path_upper = np.concatenate([np.full(n_obs, np.inf), [0.0]])
+    else:
+        path = _obstacle_constraints if n_obs else None
+        path_lower = np.zeros(n_obs) if n_obs else None
+        path_upper = None
+    return OCP(
+        dynamics=quadrotor.dynamics,
+        running_cost=_running_cost,
+        n_states=quadrotor.N_STATES,
+        n_controls=quadrotor.N_CONTROLS,
+        params=params,
+        state_lower=state_lower,
+        state_upper=state_upper,
+        control_lower=np.concatenate([[model.thrust_min], -model.torque_max]),
+        control_upper=np.concatenate([[model.thrust_max], model.torque_max]),
+        initial_state=quadrotor.hover_state(world.start),
+        final_state=quadrotor.hover_state(world.goal),
+        initial_control=hover_u,
+        final_control=hover_u,
+        path_constraints=path,
+        path_lower=path_lower,
+        path_upper=path_upper,
+        tf_bounds=(0.0, model.tf_max),
+        state_names=quadrotor.STATE_NAMES,
+        control_names=quadrotor.CONTROL_NAMES,
+    )
+
+
+def clearance(world: World, positions) -> np.ndarray:
+    """Signed clearance (m) of positions ``(K, 3)``: distance to the nearest obstacle centre
+    (xy for columns, xyz for spheres) minus the keep-out radius; negative means inside.
+    Returns ``(K,)``; ``+inf`` where the world has no obstacles."""
+    p = np.atleast_2d(np.asarray(positions, dtype=float))[:, : world.dimension]
+    if len(world.obstacle_centres) == 0:
+        return np.full(len(p), np.inf)
+    d = np.linalg.norm(p[:, None, :] - world.obstacle_centres[None, :, :], axis=2)
+    return d.min(axis=1) - world.keep_out_radius
+
+
+def quaternion_norm_error(states) -> float:
+    """``max ||q| - 1|`` over states ``(K, 13)``."""
+    q = np.asarray(states)[:, 6:10]
+    return float(np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0)))

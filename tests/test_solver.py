@@ -1,0 +1,129 @@
+"""The generic solver on textbook OCPs with closed-form optima."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxtraj import OCP, Guess, Mesh, solve
+
+
+def double_integrator(**kw):
+    return OCP(
+        dynamics=lambda x, u, p: jnp.array([x[1], u[0]]),
+        running_cost=kw.pop("cost", lambda x, u, p: 0.5 * u[0] ** 2),
+        n_states=2,
+        n_controls=1,
+        initial_state=[0.0, 0.0],
+        final_state=[1.0, 0.0],
+        **kw,
+    )
+
+
+@pytest.mark.parametrize("mesh", [Mesh.single(5), Mesh.single(12), Mesh((4, 5, 6))], ids=["N5", "N12", "3seg"])
+def test_minimum_energy_double_integrator_fixed_time(mesh):
+    # min 1/2 int u^2, x: 0 -> 1 at rest, t_f = 1: u = 6 - 12 t, J = 6
+    sol = solve(double_integrator(tf_bounds=(1.0, 1.0)), mesh)
+    assert sol.success and sol.status == 0
+    assert abs(sol.objective - 6.0) < 1e-6
+    t = np.linspace(0, 1, 17)
+    np.testing.assert_allclose(sol.control(t)[:, 0], 6 - 12 * t, atol=1e-6)
+    np.testing.assert_allclose(sol.state(t)[:, 0], 3 * t**2 - 2 * t**3, atol=1e-8)
+    assert sol.tf == 1.0
+
+
+@pytest.mark.parametrize("mesh", [Mesh.single(8), Mesh((5, 6, 4))], ids=["psm", "psem"])
+def test_free_final_time_double_integrator(mesh):
+    # min int (1 + u^2/2): J(T) = T + 6/T^3 -> T* = 18^(1/4), J* = 4 T*/3
+    sol = solve(double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)), mesh)
+    t_star = 18**0.25
+    assert sol.success
+    assert abs(sol.tf - t_star) < 1e-6
+    assert abs(sol.objective - 4 * t_star / 3) < 1e-6
+    # boundary conditions hold exactly (fixed variables)
+    np.testing.assert_array_equal(sol.states[0], [0.0, 0.0])
+    np.testing.assert_array_equal(sol.states[-1], [1.0, 0.0])
+    assert sol.metrics.max_defect < 1e-9
+    assert np.all(np.diff(sol.break_times) > 0)
+
+
+def test_limited_memory_hessian_on_request():
+    sol = solve(double_integrator(tf_bounds=(1.0, 1.0)), Mesh.single(8), options={"hessian_approximation": "limited-memory"})
+    assert sol.success and abs(sol.objective - 6.0) < 1e-6
+
+
+def test_state_bound_and_path_constraint_respected():
+    # Bryson-Denham (l = 1/9) on one segment: the bound holds at the nodes, and the
+    # cost approaches the analytic 4/(9 l) = 4 from below as the mesh refines.
+    l = 1.0 / 9.0
+    prob = OCP(
+        dynamics=lambda x, u, p: jnp.array([x[1], u[0]]),
+        running_cost=lambda x, u, p: 0.5 * u[0] ** 2,
+        n_states=2,
+        n_controls=1,
+        initial_state=[0.0, 1.0],
+        final_state=[0.0, -1.0],
+        path_constraints=lambda x, u, p: jnp.array([l - x[0]]),
+        tf_bounds=(1.0, 1.0),
+    )
+    errors = []
+    for n in (20, 40):
+        sol = solve(prob, Mesh.single(n))
+        assert sol.success
+        assert sol.states[:, 0].max() <= l + 1e-8
+        assert sol.metrics.path_violation < 1e-8
+        errors.append(4.0 - sol.objective)
+    assert 0 < errors[1] < errors[0] < 0.05
+
+
+def test_failure_is_reported_not_success():
+    sol = solve(double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)), Mesh.single(8), options={"max_iter": 2})
+    assert not sol.success
+    assert sol.status == -1 and "maximum number of iterations" in sol.message.lower()
+    assert sol.iterations == 2
+
+
+def test_infeasible_problem_is_reported():
+    # |u| <= 0.1 cannot bring the state to x = 1 in t_f = 1
+    prob = double_integrator(control_lower=[-0.1], control_upper=[0.1], tf_bounds=(1.0, 1.0))
+    sol = solve(prob, Mesh.single(8))
+    assert not sol.success and sol.status in (-1, 1, 2)
+
+
+def test_guess_from_arrays_is_interpolated_onto_the_mesh():
+    t = np.linspace(0, 2.0, 5)
+    guess = Guess.from_arrays(t, np.column_stack([t / 2, np.full(5, 0.5)]), np.zeros((5, 1)))
+    x, u = guess.sample(np.array([0.0, 0.25, 2.0]))
+    np.testing.assert_allclose(x, [[0, 0.5], [0.125, 0.5], [1.0, 0.5]])
+    sol = solve(double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)), Mesh.single(8), guess)
+    assert sol.success and sol.guess_label == "arrays"
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(state_lower=[0, 0, 0]), "state_lower must have 2 entries"),
+        (dict(state_lower=[1, 0], state_upper=[0, 1]), "state_lower > state_upper"),
+        (dict(tf_bounds=(2.0, 1.0)), "tf_bounds"),
+        (dict(state_upper=[0.5, np.inf]), "final_state lies outside its bounds"),
+        (dict(state_scale=[0.0, 1.0]), "state_scale must be finite and positive"),
+    ],
+)
+def test_bad_problem_definitions_raise(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        double_integrator(**kwargs)
+
+
+def test_bad_guess_and_mesh_raise():
+    with pytest.raises(ValueError, match="start at 0"):
+        Guess.from_arrays([1.0, 2.0], np.zeros((2, 2)), np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="one row per time"):
+        Guess.from_arrays([0.0, 1.0], np.zeros((3, 2)), np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="unknown guess"):
+        solve(double_integrator(tf_bounds=(1, 1)), Mesh.single(5), "spline")
+    with pytest.raises(ValueError, match="points >= 3"):
+        Mesh.single(2)
+    with pytest.raises(ValueError, match="fractions must be finite and positive"):
+        Mesh((5, 5), (1.0, -1.0))
+    with pytest.raises(ValueError, match="returned states"):
+        bad = Guess(1.0, lambda t: np.zeros((len(t), 3)), lambda t: np.zeros((len(t), 1)))
+        solve(double_integrator(tf_bounds=(1, 1)), Mesh.single(5), bad)

@@ -1,0 +1,117 @@
+"""Sparse derivatives of the NLP against finite differences and against dense JAX derivatives."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxtraj import Mesh, load_world, uav_problem
+from jaxtraj.solver import build_nlp
+from jaxtraj.transcription import _objective_constraints
+
+MESHES = [Mesh.single(6), Mesh((5, 4, 6), (0.2, 0.5, 0.3))]
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return uav_problem(load_world("simple2"))
+
+
+def random_point(nlp, rng):
+    z = rng.standard_normal(nlp.n_variables)
+    s = nlp.mesh.n_segments
+    z[-s:] = np.cumsum(rng.uniform(0.5, 1.5, s)) / nlp.z_scale[-s:]  # positive, ordered break times
+    return z
+
+
+def dense(rows, cols, values, shape):
+    out = np.zeros(shape)
+    np.add.at(out, (rows, cols), values)
+    return out
+
+
+def central_difference(fun, z, eps=1e-6):
+    cols = []
+    for i in range(z.size):
+        e = np.zeros_like(z)
+        e[i] = eps
+        cols.append((np.asarray(fun(z + e)) - np.asarray(fun(z - e))) / (2 * eps))
+    return np.stack(cols, axis=-1)
+
+
+@pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
+def test_gradient_and_jacobian_match_finite_differences(problem, mesh, rng):
+    nlp = build_nlp(problem, mesh, time_scale=3.0)
+    z = random_point(nlp, rng)
+    grad, jac = nlp.gradient_and_jacobian(z)
+    jac_dense = dense(nlp.jacobian_rows, nlp.jacobian_cols, jac, (nlp.n_constraints, nlp.n_variables))
+    fd_jac = central_difference(lambda v: nlp.objective_and_constraints(v)[1], z)
+    fd_grad = central_difference(lambda v: nlp.objective_and_constraints(v)[0], z)
+    np.testing.assert_allclose(jac_dense, fd_jac, atol=1e-6 * max(1, np.abs(fd_jac).max()))
+    np.testing.assert_allclose(grad, fd_grad, atol=1e-6 * max(1, np.abs(fd_grad).max()))
+    assert len(set(zip(nlp.jacobian_rows.tolist(), nlp.jacobian_cols.tolist()))) == jac.size  # no duplicates
+
+
+@pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
+def test_hessian_matches_finite_differences_of_lagrangian_gradient(problem, mesh, rng):
+    nlp = build_nlp(problem, mesh, time_scale=3.0)
+    z = random_point(nlp, rng)
+    lam = rng.standard_normal(nlp.n_constraints)
+    sigma = 0.7
+    values = nlp.hessian(z, lam, sigma)
+    assert np.all(nlp.hessian_rows >= nlp.hessian_cols)  # lower triangle
+    assert len(set(zip(nlp.hessian_rows.tolist(), nlp.hessian_cols.tolist()))) == values.size
+    lower = dense(nlp.hessian_rows, nlp.hessian_cols, values, (nlp.n_variables,) * 2)
+    hess = lower + np.tril(lower, -1).T
+
+    def lagrangian_gradient(v):
+        grad, jac = nlp.gradient_and_jacobian(v)
+        return sigma * grad + np.bincount(nlp.jacobian_cols, jac * lam[nlp.jacobian_rows], minlength=v.size)
+
+    fd = central_difference(lagrangian_gradient, z)
+    np.testing.assert_allclose(hess, fd, atol=1e-6 * max(1, np.abs(fd).max()))
+
+
+@pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
+def test_no_nonzero_outside_the_patterns_at_random_points(problem, mesh, rng):
+    nlp = build_nlp(problem, mesh, time_scale=3.0)
+    args = (nlp.structure, problem.params)
+
+    def constraints(z):
+        return _objective_constraints(nlp.model, z, *args)[1]
+
+    def lagrangian(z, lam):
+        obj, g = _objective_constraints(nlp.model, z, *args)
+        return 0.3 * obj + lam @ g
+
+    jac_mask = dense(nlp.jacobian_rows, nlp.jacobian_cols, 1.0, (nlp.n_constraints, nlp.n_variables)) > 0
+    hess_mask = dense(nlp.hessian_rows, nlp.hessian_cols, 1.0, (nlp.n_variables,) * 2) > 0
+    hess_mask |= hess_mask.T
+    for _ in range(3):
+        z = jnp.asarray(random_point(nlp, rng))
+        lam = jnp.asarray(rng.standard_normal(nlp.n_constraints))
+        full_jac = np.asarray(jax.jacfwd(constraints)(z))
+        full_hess = np.asarray(jax.hessian(lagrangian)(z, lam))
+        assert np.abs(full_jac[~jac_mask]).max(initial=0) == 0
+        assert np.abs(full_hess[~hess_mask]).max(initial=0) < 1e-12
+
+
+def test_pattern_sizes_grow_linearly_with_segments(problem):
+    # per-node blocks + D blocks: doubling the segments (same points each) doubles the nonzeros
+    # up to the t_f border, i.e. no dense coupling between segments
+    a = build_nlp(problem, Mesh.uniform(2, 10))
+    b = build_nlp(problem, Mesh.uniform(4, 10))
+    ratio = b.jacobian_rows.size / a.jacobian_rows.size
+    assert 1.9 < ratio < 2.1
+    assert 1.9 < b.hessian_rows.size / a.hessian_rows.size < 2.1
+
+
+def test_boundary_values_are_fixed_bounds(problem):
+    nlp = build_nlp(problem, Mesh.single(8))
+    lo, hi = nlp.lower * nlp.z_scale, nlp.upper * nlp.z_scale
+    nw = problem.n_states + problem.n_controls
+    first, last = slice(0, nw), slice(7 * nw, 8 * nw)
+    for sl, x, u in ((first, problem.initial_state, problem.initial_control), (last, problem.final_state, problem.final_control)):
+        np.testing.assert_array_equal(lo[sl], np.concatenate([x, u]))
+        np.testing.assert_array_equal(hi[sl], np.concatenate([x, u]))
+    assert np.all(np.log2(nlp.z_scale) == np.round(np.log2(nlp.z_scale)))  # exact scaling
