@@ -1,4 +1,4 @@
-"""Command line: ``jaxtraj worlds``, ``jaxtraj solve`` (also ``python -m jaxtraj``).
+"""Command line: ``jaxtraj worlds``, ``jaxtraj path``, ``jaxtraj solve`` (also ``python -m jaxtraj``).
 
 Errors in the input (unknown world, bad option values) print one line and exit with
 status 2. ``solve`` exits with 0 when IPOPT converged and 1 when it did not (the JSON
@@ -33,6 +33,14 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("worlds", help="list the built-in worlds")
+
+    path = sub.add_parser("path", help="plan a grid path (Lazy Theta* or A*)")
+    path.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
+    path.add_argument("--algorithm", default="lazy-theta", choices=("lazy-theta", "astar"))
+    path.add_argument("--neighbourhood", type=int, default=0, choices=(0, 4, 8, 6, 26), help="default 8 (2D) / 26 (3D)")
+    path.add_argument("--clearance", action="store_true", help="keep every leg the keep-out radius from obstacles")
+    path.add_argument("--json", type=Path, help="write the path to this JSON file")
+    path.add_argument("--plot", type=Path, help="write the figure to this PNG file")
 
     solve = sub.add_parser("solve", help="solve one fixed-mesh NLP")
     solve.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
@@ -122,6 +130,27 @@ def _solve(args) -> int:
     return 0 if solution.success else 1
 
 
+def _path(args) -> int:
+    from .planning import plan
+    from .worlds import load_world
+
+    world = load_world(args.world)
+    path = plan(world, args.algorithm, args.neighbourhood, args.clearance)
+    print(
+        f"{world.name}: {path.algorithm} path with {len(path.waypoints_cells)} waypoints, {path.length_m:.3f} m, "
+        f"{path.expansions} expansions, {1e3 * path.time_s:.1f} ms, min clearance {path.min_clearance_m:.3f} m"
+    )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(path.as_dict(), indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        from .plot import plot_path
+
+        print(f"wrote {plot_path(path, world, args.plot)}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``jaxtraj`` command; returns the exit status."""
     args = _parser().parse_args(argv)
@@ -137,9 +166,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .cache import enable_compilation_cache
 
             enable_compilation_cache()
+        if args.command == "path":
+            return _path(args)
         if args.command == "solve":
             return _solve(args)
-    except (WorldError, ValueError) as exc:
+    except (WorldError, ValueError) as exc:  # PlanningError is a ValueError
         print(f"jaxtraj: error: {exc}", file=sys.stderr)
         return 2
     raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others

@@ -14,7 +14,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 from .solution import Solution, dense_times  # noqa: E402
 from .worlds import World  # noqa: E402
 
-__all__ = ["draw_world", "plot_trajectory_xy"]
+__all__ = ["draw_world", "plot_path", "plot_trajectory_xy"]
 
 
 def draw_world(ax, world: World, grid: bool = True) -> None:
@@ -61,3 +61,22 @@ def plot_trajectory_xy(solution: Solution, world: World, path: str | Path, waypo
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def plot_path(path, world: World, out: str | Path) -> Path:
+    """Top view of a planned :class:`~jaxtraj.planning.Path` on its world's grid. Writes a PNG."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_world(ax, world)
+    wp = np.asarray(path.waypoints_m)
+    ax.plot(wp[:, 0], wp[:, 1], "-o", color="tab:blue", ms=4, lw=1.5, label=f"{path.algorithm} path", zorder=4)
+    ax.set_title(
+        f"{world.name}: {path.algorithm}, {path.neighbourhood}-neighbourhood{', clearance' if path.clearance else ''}\n"
+        f"length {path.length_m:.3f} m, min clearance {path.min_clearance_m:.3f} m",
+        fontsize=9,
+    )
+    ax.legend(loc="upper left", fontsize=7)
+    target = Path(out)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(target, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return target
