@@ -29,8 +29,14 @@ The NLP works in scaled variables ``z = s * z_hat`` with ``s`` powers of two (ex
 that fixed boundary values survive the scaling bit for bit; IPOPT's gradient-based scaling
 takes care of the rows.
 
-The compiled kernels take every mesh-dependent array as an argument, so two meshes with
-the same array shapes (and problems with the same functions) share compiled code.
+**No recompilation per mesh.** The compiled kernels see every mesh-dependent array as an
+argument, padded to *bucket* sizes (powers of two: nodes, collocation points, segments and
+points per segment). Padding points carry zero weights and zero multipliers and are sliced
+away, padding nodes copy the last node, so results are exactly those of the unpadded NLP,
+while every mesh of the same buckets — most steps of a mesh refinement — reuses the same
+compiled code. The parts whose size is the exact mesh (constant differentiation-matrix
+entries, the break-time border, scatter into the unique Hessian pattern) are done in NumPy
+around the kernels.
 """
 
 from __future__ import annotations
@@ -47,7 +53,7 @@ from . import chebyshev
 from .mesh import Mesh
 from .ocp import OCP
 
-__all__ = ["NLP", "transcribe", "block_patterns", "BlockPatterns"]
+__all__ = ["NLP", "transcribe", "block_patterns", "BlockPatterns", "bucket"]
 
 
 @dataclass(frozen=True)
@@ -146,14 +152,19 @@ def _model(problem: OCP) -> _Model:
 
 
 # ----------------------------------------------------------------------------------------
-# Kernels: pure functions of arrays; ``model`` is static, everything else is traced.
-# ``st`` is the dict of structure arrays built by ``transcribe``.
+# Kernels: pure functions of padded arrays; ``model`` is static, everything else traced.
+# ``st`` is the dict of padded structure arrays built by ``transcribe``. They take the
+# unscaled ``z`` (padded) and return padded blocks; ``NLP`` slices and scales them.
 # ----------------------------------------------------------------------------------------
 
 
-def _unpack(model: _Model, z_hat, st):
-    """Node variables ``(M, n_w)``, break times ``T_1..T_S`` and durations ``h_1..h_S``."""
-    z = z_hat * st["z_scale"]
+def bucket(n: int, minimum: int = 1) -> int:
+    """Smallest power of two >= max(n, minimum): the padded size of a mesh dimension."""
+    return 1 << (max(int(n), int(minimum), 1) - 1).bit_length()
+
+
+def _unpack(model: _Model, z, st):
+    """Node variables ``(M_b, n_w)``, break times ``(S_b,)`` and durations ``(S_b,)``."""
     n_seg = st["segment_ids"].shape[0]
     nw = model.n_states + model.n_controls
     n_nodes = (z.shape[0] - n_seg) // nw
@@ -168,8 +179,8 @@ def _segment_sum(values, index, n):
 
 
 @partial(jax.jit, static_argnums=0)
-def _objective_constraints(model: _Model, z_hat, st, params):
-    w, breaks, durations = _unpack(model, z_hat, st)
+def _values_kernel(model: _Model, z, st, params):
+    w, _, durations = _unpack(model, z, st)
     f = jax.vmap(model.f, in_axes=(0, None))(w, params)
     cost = jax.vmap(model.cost, in_axes=(0, None))(w, params)
     path = jax.vmap(model.path, in_axes=(0, None))(w, params)
@@ -178,13 +189,12 @@ def _objective_constraints(model: _Model, z_hat, st, params):
     dx = jnp.einsum("pl,plc->pc", st["diff_rows"], x[st["diff_index"]])
     defects = dx - half_h[:, None] * f[st["point_node"]]
     objective = jnp.sum(half_h * st["quad_weight"] * cost[st["point_node"]])
-    g = jnp.concatenate([defects.ravel(), path.ravel(), st["ordering_matrix"] @ breaks])
-    return objective, g
+    return objective, defects, path
 
 
 @partial(jax.jit, static_argnums=0)
-def _gradient_jacobian(model: _Model, z_hat, st, params):
-    w, breaks, durations = _unpack(model, z_hat, st)
+def _derivatives_kernel(model: _Model, z, st, params):
+    w, breaks, durations = _unpack(model, z, st)
     n_nodes, n_seg = w.shape[0], breaks.shape[0]
     f = jax.vmap(model.f, in_axes=(0, None))(w, params)
     jf = jax.vmap(jax.jacfwd(model.f), in_axes=(0, None))(w, params)
@@ -193,42 +203,23 @@ def _gradient_jacobian(model: _Model, z_hat, st, params):
     seg, node, qw = st["point_segment"], st["point_node"], st["quad_weight"]
     half_h = 0.5 * durations[seg]
 
-    # gradient of the objective
     node_weight = _segment_sum(half_h * qw, node, n_nodes)
     grad_w = node_weight[:, None] * grad_cost
     d_duration = _segment_sum(0.5 * qw * cost[node], seg, n_seg)
-    grad_breaks = d_duration - jnp.concatenate([d_duration[1:], jnp.zeros(1, z_hat.dtype)])
-    grad = jnp.concatenate([grad_w.ravel(), grad_breaks]) * st["z_scale"]
+    grad_breaks = d_duration - jnp.concatenate([d_duration[1:], jnp.zeros(1, z.dtype)])
 
-    # Jacobian nonzeros, in the order of the pattern built by ``transcribe``
-    dyn_block = -half_h[:, None] * jf[node][:, st["dyn_rows"], st["dyn_cols"]] + st["diff_diag"][:, None] * (
-        st["dyn_rows"] == st["dyn_cols"]
-    )
-    f_points = f[node]
-    values = jnp.concatenate(
-        [
-            st["diff_offdiag_values"],
-            dyn_block.ravel(),
-            (-0.5 * f_points).ravel(),
-            (0.5 * f_points[st["later_points"]]).ravel(),
-            jh[:, st["path_rows"], st["path_cols"]].ravel(),
-            st["ordering_values"],
-        ]
-    )
-    return grad, values * st["jac_scale"]
+    diagonal = (st["dyn_rows"] == st["dyn_cols"]).astype(z.dtype)
+    dyn_block = -half_h[:, None] * jf[node][:, st["dyn_rows"], st["dyn_cols"]] + st["diff_diag"][:, None] * diagonal
+    return grad_w, grad_breaks, dyn_block, f[node], jh[:, st["path_rows"], st["path_cols"]]
 
 
 @partial(jax.jit, static_argnums=0)
-def _hessian(model: _Model, z_hat, sigma, multipliers, st, params):
-    w, breaks, durations = _unpack(model, z_hat, st)
+def _hessian_kernel(model: _Model, z, sigma, lam, mu, st, params):
+    """Per-node Lagrangian Hessian blocks ``(M_b, n_hess)`` and break-time couplings ``(P_b, n_time)``."""
+    w, _, durations = _unpack(model, z, st)
     n_nodes = w.shape[0]
-    nx = model.n_states
     seg, node, qw = st["point_segment"], st["point_node"], st["quad_weight"]
-    n_points = seg.shape[0]
     half_h = 0.5 * durations[seg]
-    lam = multipliers[: n_points * nx].reshape(n_points, nx)
-    mu = multipliers[n_points * nx : n_points * nx + n_nodes * model.n_path].reshape(n_nodes, model.n_path)
-
     cost_weight = sigma * _segment_sum(half_h * qw, node, n_nodes)
     dyn_weight = _segment_sum(-half_h[:, None] * lam, node, n_nodes)
 
@@ -236,16 +227,11 @@ def _hessian(model: _Model, z_hat, sigma, multipliers, st, params):
         return a_j * model.cost(w_j, params) + lam_j @ model.f(w_j, params) + mu_j @ model.path(w_j, params)
 
     hess = jax.vmap(jax.hessian(node_lagrangian))(w, cost_weight, dyn_weight, mu)
-    block_values = hess[:, st["hess_rows"], st["hess_cols"]]
-
-    # d^2 / (d h_k d w_j) of h_k/2 (sigma q L - lam . f), mapped to T_k (+) and T_{k-1} (-)
+    # d^2 / (d h_k d w_j) of h_k/2 (sigma q L - lam . f): T_k (+), T_{k-1} (-), mapped in NLP.hessian
     grad_cost = jax.vmap(jax.grad(model.cost), in_axes=(0, None))(w, params)[node]
     jf = jax.vmap(jax.jacfwd(model.f), in_axes=(0, None))(w, params)[node]
     coupling = 0.5 * (sigma * qw[:, None] * grad_cost - jnp.einsum("pc,pcw->pw", lam, jf))
-    coupling = coupling[:, st["time_cols"]]
-    cross_values = jnp.concatenate([coupling.ravel(), -coupling[st["later_points"]].ravel()])
-    cross = st["cross_accumulator"].at[st["cross_target"]].add(cross_values)
-    return jnp.concatenate([block_values.ravel(), cross]) * st["hess_scale"]
+    return hess[:, st["hess_rows"], st["hess_cols"]], coupling[:, st["time_cols"]]
 
 
 @dataclass
@@ -261,12 +247,14 @@ class NLP:
         jacobian_rows, jacobian_cols: Jacobian pattern (COO, unique entries).
         hessian_rows, hessian_cols: lower-triangular Hessian pattern (COO, unique entries).
         n_defects, n_path_rows: sizes of the first two constraint blocks.
+        padded_sizes: ``(nodes, points, segments, points per segment)`` the kernels see.
     """
 
     problem: OCP
     mesh: Mesh
-    structure: dict[str, Any]
     model: _Model
+    structure: dict[str, Any]
+    constants: dict[str, np.ndarray]
     n_variables: int
     n_constraints: int
     z_scale: np.ndarray
@@ -280,32 +268,88 @@ class NLP:
     hessian_cols: np.ndarray
     n_defects: int
     n_path_rows: int
+    padded_sizes: tuple[int, int, int, int]
 
-    # -- evaluation (scaled variables), NumPy in, NumPy out -------------------------------
-    def objective_and_constraints(self, z_hat: np.ndarray) -> tuple[float, np.ndarray]:
-        obj, g = _objective_constraints(self.model, jnp.asarray(z_hat), self.structure, self.problem.params)
-        return float(obj), np.asarray(g)
-
-    def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        grad, jac = _gradient_jacobian(self.model, jnp.asarray(z_hat), self.structure, self.problem.params)
-        return np.asarray(grad), np.asarray(jac)
-
-    def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
-        values = _hessian(
-            self.model,
-            jnp.asarray(z_hat),
-            jnp.asarray(objective_factor, dtype=float),
-            jnp.asarray(multipliers),
-            self.structure,
-            self.problem.params,
-        )
-        return np.asarray(values)
-
-    # -- conversion -----------------------------------------------------------------------
     @property
     def n_nodes(self) -> int:
         return self.mesh.n_nodes
 
+    # -- padding ----------------------------------------------------------------------------
+    def _padded_z(self, z_hat: np.ndarray) -> jax.Array:
+        nw = self.problem.n_states + self.problem.n_controls
+        m, s = self.n_nodes, self.mesh.n_segments
+        m_b, _, s_b, _ = self.padded_sizes
+        z = np.asarray(z_hat, dtype=float) * self.z_scale
+        w = z[: m * nw].reshape(m, nw)
+        breaks = z[m * nw :]
+        padded = np.concatenate(
+            [w.ravel(), np.tile(w[-1], m_b - m), breaks, np.full(s_b - s, breaks[-1])]
+        )
+        return jnp.asarray(padded)
+
+    def _padded_multipliers(self, multipliers: np.ndarray) -> tuple[jax.Array, jax.Array]:
+        nx, n_path = self.problem.n_states, self.problem.n_path
+        m_b, p_b, _, _ = self.padded_sizes
+        lam = np.zeros((p_b, nx))
+        lam[: self.mesh.n_points] = multipliers[: self.n_defects].reshape(-1, nx)
+        mu = np.zeros((m_b, n_path))
+        mu[: self.n_nodes] = multipliers[self.n_defects : self.n_defects + self.n_path_rows].reshape(self.n_nodes, n_path)
+        return jnp.asarray(lam), jnp.asarray(mu)
+
+    # -- evaluation (scaled variables), NumPy in, NumPy out -------------------------------
+    def objective_and_constraints(self, z_hat: np.ndarray) -> tuple[float, np.ndarray]:
+        z = self._padded_z(z_hat)
+        obj, defects, path = _values_kernel(self.model, z, self.structure, self.problem.params)
+        breaks = np.asarray(z_hat[self.n_nodes * (self.problem.n_states + self.problem.n_controls) :]) * self.z_scale[
+            -self.mesh.n_segments :
+        ]
+        g = np.concatenate(
+            [
+                np.asarray(defects)[: self.mesh.n_points].ravel(),
+                np.asarray(path)[: self.n_nodes].ravel(),
+                self.constants["ordering_matrix"] @ breaks,
+            ]
+        )
+        return float(obj), g
+
+    def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self.constants
+        grad_w, grad_breaks, dyn_block, f_points, jh = (
+            np.asarray(a) for a in _derivatives_kernel(self.model, self._padded_z(z_hat), self.structure, self.problem.params)
+        )
+        p, m, s = self.mesh.n_points, self.n_nodes, self.mesh.n_segments
+        grad = np.concatenate([grad_w[:m].ravel(), grad_breaks[:s]]) * self.z_scale
+        f_points = f_points[:p]
+        values = np.concatenate(
+            [
+                c["diff_offdiag_values"],
+                dyn_block[:p].ravel(),
+                (-0.5 * f_points).ravel(),
+                (0.5 * f_points[c["later_points"]]).ravel(),
+                jh[:m].ravel(),
+                c["ordering_values"],
+            ]
+        )
+        return grad, values * c["jac_scale"]
+
+    def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
+        c = self.constants
+        lam, mu = self._padded_multipliers(np.asarray(multipliers))
+        blocks, coupling = _hessian_kernel(
+            self.model,
+            self._padded_z(z_hat),
+            jnp.asarray(objective_factor, dtype=float),
+            lam,
+            mu,
+            self.structure,
+            self.problem.params,
+        )
+        coupling = np.asarray(coupling)[: self.mesh.n_points]
+        cross_values = np.concatenate([coupling.ravel(), -coupling[c["later_points"]].ravel()])
+        cross = np.bincount(c["cross_target"], weights=cross_values, minlength=c["n_cross"])
+        return np.concatenate([np.asarray(blocks)[: self.n_nodes].ravel(), cross]) * c["hess_scale"]
+
+    # -- conversion -----------------------------------------------------------------------
     def pack(self, states: np.ndarray, controls: np.ndarray, break_times: np.ndarray) -> np.ndarray:
         """Scaled decision vector from node states ``(M, n_x)``, controls ``(M, n_u)`` and ``T_1..T_S``."""
         w = np.concatenate([np.asarray(states, float), np.asarray(controls, float)], axis=1)
@@ -353,45 +397,48 @@ def transcribe(
     nx, nu = problem.n_states, problem.n_controls
     nw = nx + nu
     patterns = block_patterns(problem) if patterns is None else patterns
-    n_seg, n_nodes = mesh.n_segments, mesh.n_nodes
+    n_seg, n_nodes, n_points = mesh.n_segments, mesh.n_nodes, mesh.n_points
     offsets = mesh.offsets
+    m_b, p_b, s_b, n_b = bucket(n_nodes, 16), bucket(n_points, 16), bucket(n_seg), bucket(max(mesh.points), 16)
 
-    # ---- collocation points -------------------------------------------------------------
-    point_segment = np.concatenate([np.full(n, k) for k, n in enumerate(mesh.points)])
-    point_node = np.concatenate([off + np.arange(n) for off, n in zip(offsets, mesh.points)])
-    quad_weight = np.concatenate([chebyshev.clenshaw_curtis_weights(n) for n in mesh.points])
-    n_points = point_node.size
-    n_max = max(mesh.points)
-    diff_rows = np.zeros((n_points, n_max))
-    diff_index = np.repeat(point_node[:, None], n_max, axis=1)
-    diff_diag = np.empty(n_points)
-    p = 0
+    # ---- collocation points (padded: extra points have zero weights and rows) -----------
+    point_segment = np.zeros(p_b, dtype=np.int64)
+    point_node = np.full(p_b, n_nodes - 1, dtype=np.int64)
+    quad_weight = np.zeros(p_b)
+    diff_rows = np.zeros((p_b, n_b))
+    diff_index = np.repeat(point_node[:, None], n_b, axis=1)
+    diff_diag = np.zeros(p_b)
     jac_r, jac_c, jac_v = [], [], []  # constant D off-diagonal entries
+    p = 0
     for k, (n, off) in enumerate(zip(mesh.points, offsets)):
         d = chebyshev.differentiation_matrix(n)
+        point_segment[p : p + n] = k
+        point_node[p : p + n] = off + np.arange(n)
+        quad_weight[p : p + n] = chebyshev.clenshaw_curtis_weights(n)
+        diff_rows[p : p + n, :n] = d
+        diff_index[p : p + n, :n] = off + np.arange(n)
+        diff_index[p : p + n, n:] = (off + np.arange(n))[:, None]
+        diff_diag[p : p + n] = np.diag(d)
         for i in range(n):
-            diff_rows[p, :n] = d[i]
-            diff_index[p, :n] = off + np.arange(n)
-            diff_diag[p] = d[i, i]
             others = np.delete(np.arange(n), i)
             for c in range(nx):
-                jac_r.append(np.full(others.size, p * nx + c))
+                jac_r.append(np.full(others.size, (p + i) * nx + c))
                 jac_c.append((off + others) * nw + c)
                 jac_v.append(d[i, others])
-            p += 1
-    later_points = np.flatnonzero(point_segment >= 1)
+        p += n
+    seg_real, node_real = point_segment[:n_points], point_node[:n_points]
+    later_points = np.flatnonzero(seg_real >= 1)
     break_col = n_nodes * nw  # column of T_1
 
-    # ---- Jacobian pattern, in the order of ``_gradient_jacobian`` -------------------------
+    # ---- Jacobian pattern, in the order of ``NLP.gradient_and_jacobian`` -----------------
     rows = [np.concatenate(jac_r)]
     cols = [np.concatenate(jac_c)]
-    diff_offdiag_values = np.concatenate(jac_v)
     rows.append((np.arange(n_points)[:, None] * nx + patterns.dyn_rows[None, :]).ravel())
-    cols.append((point_node[:, None] * nw + patterns.dyn_cols[None, :]).ravel())
+    cols.append((node_real[:, None] * nw + patterns.dyn_cols[None, :]).ravel())
     rows.append((np.arange(n_points)[:, None] * nx + np.arange(nx)[None, :]).ravel())
-    cols.append(np.repeat(break_col + point_segment, nx))
+    cols.append(np.repeat(break_col + seg_real, nx))
     rows.append((later_points[:, None] * nx + np.arange(nx)[None, :]).ravel())
-    cols.append(np.repeat(break_col + point_segment[later_points] - 1, nx))
+    cols.append(np.repeat(break_col + seg_real[later_points] - 1, nx))
     n_defects = n_points * nx
     n_path_rows = n_nodes * problem.n_path
     rows.append((n_defects + np.arange(n_nodes)[:, None] * problem.n_path + patterns.path_rows[None, :]).ravel())
@@ -403,26 +450,22 @@ def transcribe(
     order_r, order_c = np.nonzero(ordering)
     rows.append(n_defects + n_path_rows + order_r)
     cols.append(break_col + order_c)
-    ordering_values = ordering[order_r, order_c]
     jacobian_rows = np.concatenate(rows).astype(np.int64)
     jacobian_cols = np.concatenate(cols).astype(np.int64)
 
-    # ---- Hessian pattern (lower triangle), in the order of ``_hessian`` --------------------
+    # ---- Hessian pattern (lower triangle), in the order of ``NLP.hessian`` --------------------
     h_rows = (np.arange(n_nodes)[:, None] * nw + patterns.hess_rows[None, :]).ravel()
     h_cols = (np.arange(n_nodes)[:, None] * nw + patterns.hess_cols[None, :]).ravel()
     # break-time couplings: point p couples T_{k(p)} (+) and, for k >= 1, T_{k(p)-1} (-) to w_{node(p)}
     tc = patterns.time_cols
     cross_r = np.concatenate(
-        [
-            np.repeat(break_col + point_segment, tc.size),
-            np.repeat(break_col + point_segment[later_points] - 1, tc.size),
-        ]
+        [np.repeat(break_col + seg_real, tc.size), np.repeat(break_col + seg_real[later_points] - 1, tc.size)]
     )
     cross_c = np.concatenate(
-        [(point_node[:, None] * nw + tc[None, :]).ravel(), (point_node[later_points][:, None] * nw + tc[None, :]).ravel()]
+        [(node_real[:, None] * nw + tc[None, :]).ravel(), (node_real[later_points][:, None] * nw + tc[None, :]).ravel()]
     )
-    cross_keys, cross_target = np.unique(cross_r * (n_nodes * nw + n_seg) + cross_c, return_inverse=True)
     n_cols_total = n_nodes * nw + n_seg
+    cross_keys, cross_target = np.unique(cross_r * n_cols_total + cross_c, return_inverse=True)
     hessian_rows = np.concatenate([h_rows, cross_keys // n_cols_total]).astype(np.int64)
     hessian_cols = np.concatenate([h_cols, cross_keys % n_cols_total]).astype(np.int64)
 
@@ -450,18 +493,13 @@ def transcribe(
     )
 
     structure = {
-        "z_scale": z_scale,
         "point_segment": point_segment,
         "point_node": point_node,
-        "segment_ids": np.arange(n_seg),
+        "segment_ids": np.arange(s_b),
         "quad_weight": quad_weight,
         "diff_rows": diff_rows,
         "diff_index": diff_index,
         "diff_diag": diff_diag,
-        "diff_offdiag_values": diff_offdiag_values,
-        "later_points": later_points,
-        "ordering_values": ordering_values,
-        "ordering_matrix": ordering,
         "dyn_rows": patterns.dyn_rows,
         "dyn_cols": patterns.dyn_cols,
         "path_rows": patterns.path_rows,
@@ -469,17 +507,23 @@ def transcribe(
         "hess_rows": patterns.hess_rows,
         "hess_cols": patterns.hess_cols,
         "time_cols": tc,
-        "cross_target": cross_target,
-        "cross_accumulator": np.zeros(cross_keys.size),
+    }
+    constants = {
+        "diff_offdiag_values": np.concatenate(jac_v),
+        "later_points": later_points,
+        "ordering_matrix": ordering,
+        "ordering_values": ordering[order_r, order_c],
+        "cross_target": cross_target.ravel(),
+        "n_cross": int(cross_keys.size),
         "jac_scale": z_scale[jacobian_cols],
         "hess_scale": z_scale[hessian_rows] * z_scale[hessian_cols],
     }
-    structure = {k: jnp.asarray(v) for k, v in structure.items()}
     return NLP(
         problem=problem,
         mesh=mesh,
-        structure=structure,
         model=_model(problem),
+        structure={k: jnp.asarray(v) for k, v in structure.items()},
+        constants=constants,
         n_variables=z_scale.size,
         n_constraints=constraint_lower.size,
         z_scale=z_scale,
@@ -493,4 +537,5 @@ def transcribe(
         hessian_cols=hessian_cols,
         n_defects=n_defects,
         n_path_rows=n_path_rows,
+        padded_sizes=(m_b, p_b, s_b, n_b),
     )

@@ -64,7 +64,7 @@ def test_simple2_converges_with_exact_boundary_conditions(simple2, simple2_solut
     assert clearance(simple2, sol.states[:, :3]).min() > -1e-7  # obstacles at nodes, to IPOPT tolerance
     assert sol.metrics.sum_violation < 1e-6
     assert np.all(sol.controls[:, 0] <= prob.control_upper[0] + 1e-8)
-    assert np.all(np.abs(sol.states[:, 3:6]) <= 2.0 + 1e-8)
+    assert np.all(np.abs(sol.states[:, 3:6]) <= 2.0 * (1 + 1e-7))  # IPOPT relaxes bounds by 1e-8 (scaled)
     assert 0 < sol.tf < 180
     # the norm is free between the fixed ends; it stays close to 1 and is reported
     assert quaternion_norm_error(sol.states) < 0.05
