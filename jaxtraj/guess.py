@@ -70,6 +70,12 @@ class Guess:
 
         return cls(float(t[-1]), linear(x), linear(u), label)
 
+    @classmethod
+    def from_solution(cls, solution, label: str = "warm start") -> "Guess":
+        """The polynomial interpolant of an earlier :class:`~jaxtraj.solution.Solution`
+        (the warm start of mesh refinement)."""
+        return cls(solution.tf, solution.state, solution.control, label)
+
     def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """States ``(K, n_x)`` and controls ``(K, n_u)`` at ``times`` (K,)."""
         times = np.asarray(times, dtype=float)

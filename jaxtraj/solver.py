@@ -14,7 +14,8 @@ from .ipopt import run_ipopt
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution, Timings, compute_metrics, dense_times
-from .transcription import NLP, BlockPatterns, block_patterns, transcribe
+from .nodes import BlockPatterns, block_patterns
+from .transcription import NLP, transcribe
 
 __all__ = ["solve", "build_nlp", "initial_point"]
 
@@ -64,15 +65,22 @@ def solve(
     Returns:
         A :class:`~jaxtraj.solution.Solution`. ``success`` is true only when IPOPT
         reports ``Solve_Succeeded``; otherwise ``status`` and ``message`` say what happened.
+        ``timings.compile_s`` is the JIT compilation (or cache load) of the node kernels,
+        paid once per problem, plus the first evaluation of the kernels.
     """
     start = time.perf_counter()
     guess = resolve_guess(problem, guess)
+    compile_s = 0.0
+    if problem not in _PATTERNS:  # first use of this problem: pattern detection compiles the kernels
+        compile_start = time.perf_counter()
+        _PATTERNS[problem] = block_patterns(problem)
+        compile_s += time.perf_counter() - compile_start
     nlp = build_nlp(problem, mesh, time_scale=guess.tf)
     z0 = initial_point(nlp, guess)
     exact_hessian = (options or {}).get("hessian_approximation", "exact") == "exact"
     compile_start = time.perf_counter()
     nlp.warm_up(z0, exact_hessian=exact_hessian)
-    compile_s = time.perf_counter() - compile_start
+    compile_s += time.perf_counter() - compile_start
     result = run_ipopt(nlp, z0, options, multipliers=multipliers)
     states, controls, breaks = nlp.unpack(result.z)
     defects = nlp.defects(result.z)

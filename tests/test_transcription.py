@@ -5,9 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxtraj import Mesh, load_world, uav_problem
+from jaxtraj import Mesh, chebyshev, load_world, uav_problem
 from jaxtraj.solver import build_nlp
-from jaxtraj.transcription import _values_kernel
 
 MESHES = [Mesh.single(6), Mesh((5, 4, 6), (0.2, 0.5, 0.3))]
 
@@ -72,18 +71,26 @@ def test_hessian_matches_finite_differences_of_lagrangian_gradient(problem, mesh
     np.testing.assert_allclose(hess, fd, atol=1e-6 * max(1, np.abs(fd).max()))
 
 
-def traceable_objective_and_constraints(nlp, z_hat):
-    """The NLP's objective and g as one JAX-traceable function (padding as NLP does it)."""
-    nw = nlp.problem.n_states + nlp.problem.n_controls
-    m, s, p = nlp.n_nodes, nlp.mesh.n_segments, nlp.mesh.n_points
-    m_b, _, s_b, _ = nlp.padded_sizes
+def reference_objective_and_constraints(nlp, z_hat):
+    """An independent, dense, JAX-traceable transcription of the same NLP (for tests only)."""
+    prob, mesh = nlp.problem, nlp.mesh
+    nx, nw = prob.n_states, prob.n_states + prob.n_controls
+    m = mesh.n_nodes
     z = z_hat * nlp.z_scale
     w = z[: m * nw].reshape(m, nw)
     breaks = z[m * nw :]
-    padded = jnp.concatenate([w.ravel(), jnp.tile(w[-1], m_b - m), breaks, jnp.full(s_b - s, breaks[-1])])
-    obj, defects, path = _values_kernel(nlp.model, padded, nlp.structure, nlp.problem.params)
-    g = jnp.concatenate([defects[:p].ravel(), path[:m].ravel(), nlp.constants["ordering_matrix"] @ breaks])
-    return obj, g
+    durations = jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
+    defects, objective = [], 0.0
+    for k, (n, off) in enumerate(zip(mesh.points, mesh.offsets)):
+        x, u = w[off : off + n, :nx], w[off : off + n, nx:]
+        f = jax.vmap(prob.dynamics, in_axes=(0, 0, None))(x, u, prob.params)
+        cost = jax.vmap(prob.running_cost, in_axes=(0, 0, None))(x, u, prob.params)
+        defects.append(chebyshev.differentiation_matrix(n) @ x - durations[k] / 2 * f)
+        objective = objective + durations[k] / 2 * chebyshev.clenshaw_curtis_weights(n) @ cost
+    path = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(w[:, :nx], w[:, nx:], prob.params)
+    order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if mesh.n_segments > 1 else []
+    g = jnp.concatenate([jnp.concatenate(defects).ravel(), path.ravel(), jnp.array(order).reshape(-1)])
+    return objective, g
 
 
 @pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
@@ -91,10 +98,10 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, mesh, rng):
     nlp = build_nlp(problem, mesh, time_scale=3.0)
 
     def constraints(z):
-        return traceable_objective_and_constraints(nlp, z)[1]
+        return reference_objective_and_constraints(nlp, z)[1]
 
     def lagrangian(z, lam):
-        obj, g = traceable_objective_and_constraints(nlp, z)
+        obj, g = reference_objective_and_constraints(nlp, z)
         return 0.3 * obj + lam @ g
 
     jac_mask = dense(nlp.jacobian_rows, nlp.jacobian_cols, 1.0, (nlp.n_constraints, nlp.n_variables)) > 0
@@ -103,30 +110,25 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, mesh, rng):
     for _ in range(3):
         z = jnp.asarray(random_point(nlp, rng))
         lam = jnp.asarray(rng.standard_normal(nlp.n_constraints))
-        obj, g = traceable_objective_and_constraints(nlp, z)
-        ref_obj, ref_g = nlp.objective_and_constraints(np.asarray(z))
-        np.testing.assert_allclose(g, ref_g, rtol=1e-14, atol=1e-14)
+        obj, g = reference_objective_and_constraints(nlp, z)
+        nlp_obj, nlp_g = nlp.objective_and_constraints(np.asarray(z))
+        np.testing.assert_allclose(nlp_g, g, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(nlp_obj, obj, rtol=1e-12)
         full_jac = np.asarray(jax.jacfwd(constraints)(z))
         full_hess = np.asarray(jax.hessian(lagrangian)(z, lam))
         assert np.abs(full_jac[~jac_mask]).max(initial=0) == 0
         assert np.abs(full_hess[~hess_mask]).max(initial=0) < 1e-12
 
 
-def test_padding_does_not_change_the_nlp(problem, rng):
-    # the same mesh evaluated with padding (15 nodes -> bucket 16) and a mesh of exact bucket size agree
-    # with a direct dense evaluation of the defects
-    nlp = build_nlp(problem, Mesh.single(13), time_scale=3.0)
-    assert nlp.padded_sizes[0] == 16 and nlp.n_nodes == 13
-    z = random_point(nlp, rng)
-    x, u, breaks = nlp.unpack(z)
-    from jaxtraj import chebyshev
+def test_no_compilation_for_a_new_mesh(problem):
+    from jaxtraj.nodes import compilation_count
 
-    f = np.stack([np.asarray(problem.dynamics(x[j], u[j], problem.params)) for j in range(13)])
-    expected = chebyshev.differentiation_matrix(13) @ x - 0.5 * breaks[-1] * f
-    np.testing.assert_allclose(nlp.defects(z), expected, rtol=1e-12, atol=1e-12)
-    cost = np.array([float(problem.running_cost(x[j], u[j], problem.params)) for j in range(13)])
-    obj, _ = nlp.objective_and_constraints(z)
-    np.testing.assert_allclose(obj, 0.5 * breaks[-1] * chebyshev.clenshaw_curtis_weights(13) @ cost, rtol=1e-12)
+    build_nlp(problem, Mesh.single(10)).warm_up(np.ones(10 * 17 + 1))
+    before = compilation_count()
+    for mesh in (Mesh.single(23), Mesh((15, 20, 9)), Mesh.single(130)):
+        nlp = build_nlp(problem, mesh)
+        nlp.warm_up(np.ones(nlp.n_variables))
+    assert compilation_count() == before
 
 
 def test_pattern_sizes_grow_linearly_with_segments(problem):
