@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/jaxtraj solve --world simple2 --points 30 --guess position --json $(OUT)/demo_simple2.json --plot $(OUT)/demo_simple2.png
+	$(BIN)/jaxtraj plan --world random_columns --method psem --guess position --json $(OUT)/demo_random_columns.json --plot $(OUT)/demo_random_columns.png
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -1,8 +1,9 @@
-"""Command line: ``jaxtraj worlds``, ``jaxtraj path``, ``jaxtraj solve`` (also ``python -m jaxtraj``).
+"""Command line: ``jaxtraj worlds | path | solve | plan`` (also ``python -m jaxtraj``).
 
 Errors in the input (unknown world, bad option values) print one line and exit with
 status 2. ``solve`` exits with 0 when IPOPT converged and 1 when it did not (the JSON
-then says ``"success": false`` and why).
+then says ``"success": false`` and why); ``plan`` likewise, where success also needs the
+error tolerance met.
 """
 
 from __future__ import annotations
@@ -41,6 +42,20 @@ def _parser() -> argparse.ArgumentParser:
     path.add_argument("--clearance", action="store_true", help="keep every leg the keep-out radius from obstacles")
     path.add_argument("--json", type=Path, help="write the path to this JSON file")
     path.add_argument("--plot", type=Path, help="write the figure to this PNG file")
+
+    pl = sub.add_parser("plan", help="path, guess and mesh refinement: the full pipeline")
+    pl.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
+    pl.add_argument("--method", default="psem", choices=("psm", "psem"))
+    pl.add_argument("--guess", default="position", choices=("simple", "position"), help="initial guess level")
+    pl.add_argument("--init", default="single", choices=("single", "multi"), help="one segment, or one per path leg")
+    pl.add_argument("--tol", type=float, default=1e-2, help="tolerance on the max absolute error (default 1e-2)")
+    pl.add_argument("--max-iterations", type=int, default=10)
+    pl.add_argument("--time-limit", type=float, default=float("inf"), help="wall-clock limit of the refinement (s)")
+    pl.add_argument("--clearance", action="store_true", help="plan the path keeping the keep-out radius")
+    pl.add_argument("--json", type=Path, help="write the report to this JSON file")
+    pl.add_argument("--plot", type=Path, help="write the figures to this PNG file")
+    pl.add_argument("--quiet", action="store_true", help="no progress lines")
+    pl.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
 
     solve = sub.add_parser("solve", help="solve one fixed-mesh NLP")
     solve.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
@@ -130,6 +145,71 @@ def _solve(args) -> int:
     return 0 if solution.success else 1
 
 
+def plan_report(result) -> dict[str, Any]:
+    """The JSON report of :func:`jaxtraj.pipeline.plan_trajectory` (fields of ``solve`` plus refinement)."""
+    report = solve_report(result.solution, result.world, result.guess)
+    report["method"] = result.method
+    report["init"] = result.init
+    report["obstacle_violation_nodes"] = report.pop("obstacle_violation")
+    report["sum_violation_nodes"] = report.pop("sum_violation")
+    m = result.measures
+    report.update(
+        success=result.success,
+        criterion=m["criterion"],
+        refinement_iterations=result.refinement.iterations,
+        abs_error_max=m["abs_error"],
+        rel_error_max=m["rel_error"],
+        sum_violation=m["sum_violation"],
+        obstacle_violation=m["obstacle_violation"],
+        min_clearance_dense=m["min_clearance_dense"],
+        stop_reason=result.refinement.stop_reason,
+        history=[r.as_dict() for r in result.refinement.history],
+        path=result.path.as_dict(),
+        time=result.time,
+    )
+    return report
+
+
+def _plan(args) -> int:
+    from .pipeline import plan_trajectory
+    from .refine import RefinementSettings
+    from .worlds import load_world
+
+    world = load_world(args.world)
+    settings = RefinementSettings(tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit)
+
+    def progress(i, rec):
+        print(
+            f"[{i + 1:2d}] points {'+'.join(map(str, rec.points)):18s} segments {rec.segments:2d} "
+            f"eps_a,max {rec.abs_error_max:9.3e} eps_r,max {rec.rel_error_max:6.2f} J {rec.objective:9.5g} "
+            f"ipopt {rec.nlp_iterations:4d} {'ok ' if rec.success else 'FAIL'} "
+            f"compile {rec.compile_s:5.2f}s solve {rec.solve_s:5.2f}s",
+            flush=True,
+        )
+
+    result = plan_trajectory(
+        world, args.method, args.guess, args.init, settings, clearance_path=args.clearance,
+        progress=None if args.quiet else progress,
+    )  # fmt: skip
+    report = plan_report(result)
+    status = "converged" if result.success else f"NOT CONVERGED (stop: {result.refinement.stop_reason})"
+    print(
+        f"{world.name}: {status} J={report['criterion']:.6g} eps_a,max={report['abs_error_max']:.3g} "
+        f"iterations={report['refinement_iterations']} sum viol={report['sum_violation']:.3g} "
+        f"obstacle viol={report['obstacle_violation']:.3g} min clearance={report['min_clearance_dense']:.3g} m "
+        f"total={result.time['total_s']:.2f}s (compile {result.time['compile_s']:.2f}s, solve {result.time['solve_s']:.2f}s)"
+    )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        from .plot import plot_plan
+
+        print(f"wrote {plot_plan(result, args.plot)}")
+    return 0 if result.success else 1
+
+
 def _path(args) -> int:
     from .planning import plan
     from .worlds import load_world
@@ -168,6 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             enable_compilation_cache()
         if args.command == "path":
             return _path(args)
+        if args.command == "plan":
+            return _plan(args)
         if args.command == "solve":
             return _solve(args)
     except (WorldError, ValueError) as exc:  # PlanningError is a ValueError

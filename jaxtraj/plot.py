@@ -14,7 +14,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 from .solution import Solution, dense_times  # noqa: E402
 from .worlds import World  # noqa: E402
 
-__all__ = ["draw_world", "plot_path", "plot_trajectory_xy"]
+__all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan"]
 
 
 def draw_world(ax, world: World, grid: bool = True) -> None:
@@ -47,11 +47,7 @@ def plot_trajectory_xy(solution: Solution, world: World, path: str | Path, waypo
     if waypoints is not None:
         wp = np.asarray(waypoints)
         ax.plot(wp[:, 0], wp[:, 1], "--", color="0.3", lw=1, label="path")
-    t = dense_times(solution.mesh, solution.break_times, per_interval=10)
-    x = solution.state(t)
-    speed = np.linalg.norm(x[:, 3:6], axis=1)
-    sc = ax.scatter(x[:, 0], x[:, 1], c=speed, s=3, cmap="viridis", zorder=3)
-    fig.colorbar(sc, ax=ax, label="speed [m/s]", shrink=0.8)
+    _draw_speed(ax, fig, solution)
     ax.plot(solution.states[:, 0], solution.states[:, 1], "k.", ms=4, label="nodes", zorder=4)
     status = "converged" if solution.success else f"NOT converged: {solution.message[:40]}"
     ax.set_title(title or f"{world.name}: J = {solution.objective:.3g}, t_f = {solution.tf:.2f} s ({status})", fontsize=9)
@@ -78,5 +74,72 @@ def plot_path(path, world: World, out: str | Path) -> Path:
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(target, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return target
+
+
+def _draw_speed(ax, fig, solution: Solution) -> None:
+    t = dense_times(solution.mesh, solution.break_times, per_interval=10)
+    x = solution.state(t)
+    sc = ax.scatter(x[:, 0], x[:, 1], c=np.linalg.norm(x[:, 3:6], axis=1), s=3, cmap="viridis", zorder=3)
+    fig.colorbar(sc, ax=ax, label="speed [m/s]", shrink=0.7)
+
+
+def plot_plan(result, out: str | Path) -> Path:
+    """The paper's three views and the diagnostics of a :class:`~jaxtraj.pipeline.PlanResult`:
+    (a) path on the grid, (b) trajectory coloured by speed, (c) collocation nodes with the
+    keep-out circles, (d) position and velocity against time with the speed bounds,
+    (e) controls against their bounds, (f) ``eps_a`` per interval with segment boundaries.
+    Writes one PNG and returns its path."""
+    world, sol, err = result.world, result.solution, result.refinement.error
+    fig, axes = plt.subplots(2, 3, figsize=(17, 10))
+    (a, b, c), (d, e, f) = axes
+    draw_world(a, world)
+    wp = result.path.waypoints_m
+    a.plot(wp[:, 0], wp[:, 1], "-o", color="tab:blue", ms=4, label="Lazy Theta* path", zorder=4)
+    a.set_title("(a) planned path", fontsize=10)
+    a.legend(loc="upper left", fontsize=7)
+    draw_world(b, world, grid=False)
+    _draw_speed(b, fig, sol)
+    b.set_title(f"(b) trajectory, J = {sol.objective:.4g}, t_f = {sol.tf:.3g} s", fontsize=10)
+    draw_world(c, world, grid=False)
+    segments = np.repeat(np.arange(sol.mesh.n_segments), np.asarray(sol.mesh.points) - 1)
+    c.scatter(sol.states[:, 0], sol.states[:, 1], s=10, c="k", zorder=4, label="nodes")
+    c.plot(*sol.states[sol.mesh.offsets, :2].T, "s", color="tab:orange", ms=6, zorder=5, label="segment starts")
+    c.set_title(f"(c) collocation nodes ({sol.mesh.n_nodes} nodes, {sol.mesh.n_segments} segments)", fontsize=10)
+    c.legend(loc="upper left", fontsize=7)
+    t = np.linspace(0, sol.tf, 400)
+    x, u = sol.state(t), sol.control(t)
+    for i, name in enumerate(("x", "y", "z", "vx", "vy", "vz")):
+        d.plot(t, x[:, i], label=name, ls="-" if i < 3 else "--")
+    vmax = sol.problem.state_upper[3]
+    d.axhline(vmax, color="0.5", lw=0.8, ls=":")
+    d.axhline(-vmax, color="0.5", lw=0.8, ls=":", label="speed bounds")
+    d.set_xlabel("t [s]")
+    d.set_title("(d) position [m] and velocity [m/s]", fontsize=10)
+    d.legend(fontsize=7, ncol=2)
+    lo, hi = sol.problem.control_lower, sol.problem.control_upper
+    for i, name in enumerate(sol.problem.control_names):
+        e.plot(t, u[:, i] / hi[i], label=f"{name} / {hi[i]:.3g}")
+    e.axhline(1.0, color="0.5", lw=0.8, ls=":", label="bounds")
+    e.axhline(lo[1] / hi[1], color="0.5", lw=0.8, ls=":")
+    e.set_xlabel("t [s]")
+    e.set_title("(e) controls relative to their upper bounds", fontsize=10)
+    e.legend(fontsize=7)
+    starts = np.concatenate([it[:, 0] for it in err.interval_times])
+    widths = np.concatenate([np.diff(it, axis=1)[:, 0] for it in err.interval_times])
+    f.bar(starts, np.concatenate(err.absolute), width=widths, align="edge", color=plt.cm.tab10(segments % 10))
+    for tb in sol.break_times[1:-1]:
+        f.axvline(tb, color="k", lw=0.8, ls="--")
+    f.axhline(result.refinement.history[-1].abs_error_max, color="tab:red", lw=0.8, label="eps_a,max")
+    f.set_yscale("log")
+    f.set_xlabel("t [s]")
+    f.set_title(f"(f) eps_a per interval (stop: {result.refinement.stop_reason})", fontsize=10)
+    f.legend(fontsize=7)
+    status = "converged" if result.success else "NOT converged"
+    fig.suptitle(f"{world.name}: {result.method.upper()}, guess {result.guess}, {result.init}-segment init ({status})")
+    target = Path(out)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(target, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return target

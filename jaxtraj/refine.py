@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -118,7 +118,9 @@ def refine_psem(mesh: Mesh, report: ErrorReport, break_times: np.ndarray, settin
 
 @dataclass(frozen=True)
 class IterationRecord:
-    """One refinement iteration: the mesh solved, its error, and what the solve cost."""
+    """One refinement iteration: the mesh solved, its error, and what the solve cost.
+
+    ``solution`` is the solution the error was evaluated on (not in :meth:`as_dict`)."""
 
     points: tuple[int, ...]
     abs_error_max: float
@@ -131,6 +133,7 @@ class IterationRecord:
     compile_s: float
     solve_s: float
     total_s: float
+    solution: Solution = field(repr=False, compare=False)
 
     @property
     def segments(self) -> int:
@@ -225,6 +228,7 @@ def refine(
             compile_s=solution.timings.compile_s,
             solve_s=solution.timings.solve_s,
             total_s=solution.timings.total_s,
+            solution=solution,
         )
         history.append(record)
         if progress is not None:

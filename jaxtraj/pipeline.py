@@ -1,0 +1,159 @@
+"""World -> path -> guess -> refined trajectory: the paper's full planning pipeline.
+
+:func:`plan_trajectory` plans a Lazy Theta* path on the world's grid, builds the initial
+guess of the requested level on a single segment or one segment per path leg, and runs
+the PSM or PSEM mesh refinement until ``eps_a,max <= tolerance``. The result holds the
+paper's table measures of the final trajectory, computed on its interpolating polynomials:
+
+* ``criterion``: the objective (Clenshaw–Curtis quadrature, as the NLP);
+* ``abs_error`` / ``rel_error``: ``eps_a,max`` / ``eps_r,max`` of the error evaluator;
+* ``sum_violation``: time integral (Simpson points of the error evaluator) of the summed
+  state-bound, control-bound and obstacle excess;
+* ``obstacle_violation``: the obstacle part of it, ``integral sum_o max(0, r_keep - d_o(t)) dt``
+  (m s), with ``d_o`` the xy (columns) or xyz (spheres) distance to obstacle ``o``;
+* ``min_clearance_dense``: smallest ``d_o - r_keep`` (m) over ``DENSE_PER_INTERVAL`` points per
+  interval (negative: the trajectory enters a keep-out zone between the nodes).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from .guess import Guess, simple_guess
+from .levels import position_guess, waypoint_times
+from .mesh import Mesh
+from .planning import Path, plan
+from .quadrotor import CRAZYFLIE, Crazyflie
+from .refine import IterationRecord, Refinement, RefinementSettings, refine
+from .solution import bound_excess, dense_times
+from .uav import clearance, uav_problem
+from .worlds import World
+
+__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "table_measures"]
+
+GUESS_LEVELS = ("simple", "position")
+INITS = ("single", "multi")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A planned and refined trajectory with its report.
+
+    Attributes:
+        world, path: the scenario and the planned path.
+        method, guess, init: how it was solved.
+        refinement: the refinement loop's outcome (final solution, error, history).
+        measures: the paper's table measures (see the module docstring).
+        time: ``path_s``, ``guess_s``, ``compile_s``, ``solve_s``, ``total_s`` (s).
+    """
+
+    world: World
+    path: Path
+    method: str
+    guess: str
+    init: str
+    refinement: Refinement
+    measures: dict[str, float]
+    time: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def solution(self):
+        return self.refinement.solution
+
+    @property
+    def success(self) -> bool:
+        return self.refinement.success
+
+
+def initial_mesh(path: Path, init: str, points: int, model: Crazyflie = CRAZYFLIE) -> Mesh:
+    """One segment (``single``) or one segment per path leg, sized by the leg times (``multi``)."""
+    if init == "single":
+        return Mesh.single(points)
+    if init == "multi":
+        legs = np.diff(waypoint_times(path.waypoints_m, model.velocity_max))
+        return Mesh([points] * len(legs), legs)
+    raise ValueError(f"init must be one of {INITS}, got {init!r}")
+
+
+def _guess(level: str, world: World, path: Path, problem, model: Crazyflie) -> Guess:
+    if level == "simple":
+        return simple_guess(problem)
+    if level == "position":
+        return position_guess(path.waypoints_m, world.start, world.goal, model)
+    raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
+
+
+def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
+    """The paper's measures of the final trajectory (see the module docstring)."""
+    sol, err = refinement.solution, refinement.error
+    prob = sol.problem
+    weights = err.sample_weights
+    state_excess = bound_excess(err.sample_states, prob.state_lower, prob.state_upper).sum(axis=1)
+    control_excess = bound_excess(err.sample_controls, prob.control_lower, prob.control_upper).sum(axis=1)
+    if len(world.obstacle_centres):
+        d = np.linalg.norm(
+            err.sample_states[:, None, : world.dimension] - world.obstacle_centres[None], axis=2
+        )
+        obstacle_excess = np.maximum(world.keep_out_radius - d, 0.0).sum(axis=1)
+    else:
+        obstacle_excess = np.zeros_like(weights)
+    dense = sol.state(dense_times(sol.mesh, sol.break_times))
+    return {
+        "criterion": sol.objective,
+        "abs_error": err.abs_max,
+        "rel_error": err.rel_max,
+        "sum_violation": float(weights @ (state_excess + control_excess + obstacle_excess)),
+        "obstacle_violation": float(weights @ obstacle_excess),
+        "min_clearance_dense": float(clearance(world, dense[:, :3]).min()),
+    }
+
+
+def plan_trajectory(
+    world: World,
+    method: str = "psem",
+    guess: str = "position",
+    init: str = "single",
+    settings: RefinementSettings = RefinementSettings(),
+    points: int | None = None,
+    clearance_path: bool = False,
+    model: Crazyflie = CRAZYFLIE,
+    options: Mapping[str, Any] | None = None,
+    progress: Callable[[int, IterationRecord], None] | None = None,
+) -> PlanResult:
+    """Plan, guess and refine a trajectory for ``world``.
+
+    Args:
+        world: the scenario.
+        method: ``"psm"`` (one segment, more points) or ``"psem"`` (segments split).
+        guess: initial-guess level, one of :data:`GUESS_LEVELS`.
+        init: ``"single"`` segment or ``"multi"`` (one per path leg; PSEM only).
+        settings: refinement tolerances and limits.
+        points: points per initial segment (default ``settings.min_points``, 15).
+        clearance_path: plan the path keeping the keep-out radius (see :func:`jaxtraj.planning.plan`).
+        model: quadrotor parameters.
+        options: IPOPT options.
+        progress: called after each refinement iteration.
+    """
+    if method == "psm" and init == "multi":
+        raise ValueError("PSM solves a single segment; use init='single' or method='psem'")
+    start = time.perf_counter()
+    path = plan(world, "lazy-theta", clearance=clearance_path)
+    path_s = time.perf_counter() - start
+    t0 = time.perf_counter()
+    problem = uav_problem(world, model)
+    first_guess = _guess(guess, world, path, problem, model)
+    mesh = initial_mesh(path, init, points or settings.min_points, model)
+    guess_s = time.perf_counter() - t0
+    refinement = refine(problem, mesh, first_guess, method, settings, options, progress)
+    timing = {
+        "path_s": path_s,
+        "guess_s": guess_s,
+        "compile_s": sum(r.compile_s for r in refinement.history),
+        "solve_s": sum(r.solve_s for r in refinement.history),
+        "total_s": time.perf_counter() - start,
+    }
+    return PlanResult(world, path, method, guess, init, refinement, table_measures(refinement, world), timing)

@@ -1,0 +1,176 @@
+"""Error evaluator, refinement rules and the full pipeline."""
+
+import json
+from dataclasses import replace
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import jaxtraj as jt
+from jaxtraj import quadrotor as qd
+from jaxtraj.cli import main
+from jaxtraj.error import discretisation_error, simpson_weights
+from jaxtraj.nodes import compilation_count
+from jaxtraj.pipeline import plan_trajectory
+from jaxtraj.refine import RefinementSettings, points_to_add, refine, refine_psem, refine_psm
+from jaxtraj.uav import clearance
+
+
+def double_integrator():
+    return jt.OCP(
+        lambda x, u, p: jnp.array([x[1], u[0]]), lambda x, u, p: 0.5 * u[0] ** 2, 2, 1,
+        initial_state=[0, 0], final_state=[1, 0], tf_bounds=(1, 1),
+    )  # fmt: skip
+
+
+def with_nodes(solution, problem, mesh, tf, states):
+    t = mesh.node_times(np.array([0.0, tf]))
+    controls = np.zeros((len(t), problem.n_controls))
+    return replace(solution, problem=problem, mesh=mesh, break_times=np.array([0.0, tf]), times=t, states=states, controls=controls)
+
+
+def test_simpson_weights():
+    w = simpson_weights(10)
+    x = np.linspace(0, 1, 11)
+    assert w.sum() == pytest.approx(1.0)
+    assert w @ x**3 == pytest.approx(0.25, abs=1e-15)
+    with pytest.raises(ValueError, match="even number"):
+        simpson_weights(9)
+
+
+@pytest.mark.parametrize("mesh", [jt.Mesh.single(6), jt.Mesh((5, 4, 6))], ids=["psm", "psem"])
+def test_zero_error_for_exact_polynomial_solution(mesh):
+    # the optimum of the double integrator is a cubic: the interpolant solves x' = f exactly
+    sol = jt.solve(double_integrator(), mesh)
+    report = discretisation_error(sol)
+    assert report.abs_max < 1e-12
+    assert [a.shape for a in report.absolute] == [(n - 1,) for n in mesh.points]
+    assert report.sample_weights.sum() == pytest.approx(1.0)  # integrates dt over [0, t_f]
+
+
+def test_error_converges_to_quadrature():
+    # nodes of exp(t) on [0, 2] under x' = x: the interpolant's residual |p' - p| per interval
+    base = jt.solve(double_integrator(), jt.Mesh.single(5))
+    prob = jt.OCP(lambda x, u, p: jnp.array([x[0]]), lambda x, u, p: u[0] ** 2, 1, 1, tf_bounds=(2, 2))
+    mesh = jt.Mesh.single(5)
+    sol = with_nodes(base, prob, mesh, 2.0, np.exp(mesh.node_times(np.array([0.0, 2.0])))[:, None])
+    exact = np.array(
+        [quad(lambda t: abs(sol.state_derivative(t)[0, 0] - sol.state(t)[0, 0]), a, b, epsabs=1e-14, limit=200)[0]
+         for a, b in discretisation_error(sol).interval_times[0]]  # fmt: skip
+    )
+    coarse = discretisation_error(sol, 10).absolute[0]
+    fine = discretisation_error(sol, 200).absolute[0]
+    assert np.abs(coarse - exact).max() < 0.02 * exact.max()
+    assert np.abs(fine - exact).max() < np.abs(coarse - exact).max() / 20
+
+
+def test_psm_rule():
+    assert points_to_add(15, 0.02, 1e-2) == 3  # log_15(2) < 1 -> at least 3
+    assert points_to_add(15, 1e3, 1e-2) == 5  # ceil(log_15(1e5)) = ceil(4.25)
+    report = type("R", (), {"abs_max": 1e3})()
+    assert refine_psm(jt.Mesh.single(15), report, RefinementSettings()).points == (20,)
+    assert refine_psm(jt.Mesh.single(498), report, RefinementSettings()).points == (500,)
+    assert refine_psm(jt.Mesh.single(500), report, RefinementSettings()) is None
+
+
+def crafted_report(absolute):
+    from jaxtraj.error import ErrorReport
+
+    rel = [a / a.mean() for a in absolute]
+    return ErrorReport(absolute, rel, [np.diff(r) for r in rel], [None] * len(absolute), None, None, None, None)
+
+
+def test_psem_split_where_the_rule_says():
+    settings = RefinementSettings(tolerance=1e-2, relative_tolerance=2.5, min_points=15)
+    spike = np.full(14, 1e-3)
+    spike[9] = 0.5  # interval 9 dominates: eps_r,max = 0.5 / mean >> 2.5; largest jump between intervals 8 and 9
+    calm = np.full(14, 5e-3)  # within tolerance: unchanged
+    flat = np.full(14, 0.02)  # above tolerance, eps_r = 1: more points
+    breaks = np.array([0.0, 1.0, 3.0, 4.0])
+    mesh = refine_psem(jt.Mesh((15, 15, 15)), crafted_report([spike, calm, flat]), breaks, settings)
+    node = 9  # deflection index 8 -> node 9
+    share = (jt.chebyshev.nodes(15)[node] + 1) / 2
+    assert mesh.points == (15, 15, 15, 18)
+    np.testing.assert_allclose(np.array(mesh.fractions) * 4.0, [share, 1 - share, 2.0, 1.0])
+    # a segment at the maximum is split even with a flat profile
+    capped = refine_psem(jt.Mesh((20,)), crafted_report([np.full(19, 0.05)]), np.array([0.0, 1.0]),
+                         RefinementSettings(max_points=21))  # fmt: skip
+    assert capped.n_segments == 2
+
+
+@pytest.fixture(scope="module")
+def simple2():
+    return jt.load_world("simple2")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "world_name, method, guess",
+    [("random_columns", "psm", "position"), ("random_columns", "psem", "simple"), ("simple2", "psem", "position")],
+)
+def test_pipeline_end_to_end(world_name, method, guess):
+    world = jt.load_world(world_name)
+    before = compilation_count()
+    result = plan_trajectory(world, method, guess)
+    assert result.success and result.refinement.stop_reason == "tolerance"
+    sol = result.solution
+    assert result.measures["abs_error"] <= 1e-2
+    np.testing.assert_array_equal(sol.states[0], qd.hover_state(world.start))
+    np.testing.assert_array_equal(sol.states[-1], qd.hover_state(world.goal))
+    np.testing.assert_array_equal(sol.controls[[0, -1]], np.tile(qd.hover_control(), (2, 1)))
+    assert clearance(world, sol.states[:, :3]).min() > -1e-7
+    assert sol.metrics.max_defect < 1e-7
+    for record in result.refinement.history:  # no stale values
+        assert record.abs_error_max == discretisation_error(record.solution).abs_max
+        assert record.points == record.solution.mesh.points
+    if method == "psm":
+        assert all(r.segments == 1 for r in result.refinement.history)
+    # the paper's table measures are consistent with the dense check
+    assert (result.measures["obstacle_violation"] > 0) == (result.measures["min_clearance_dense"] < 0)
+    # no compilation during refinement: at most the first solve of a new problem compiles
+    assert compilation_count() - before <= 3
+
+
+def test_refinement_stops_at_max_iterations_and_says_so(simple2):
+    result = plan_trajectory(simple2, "psm", "position", settings=RefinementSettings(max_iterations=2))
+    assert result.refinement.stop_reason == "max_iterations" and not result.success
+    assert [r.points for r in result.refinement.history] == [(15,), (18,)]
+
+
+def test_bad_pipeline_arguments(simple2):
+    with pytest.raises(ValueError, match="PSM solves a single segment"):
+        plan_trajectory(simple2, "psm", "position", "multi")
+    with pytest.raises(ValueError, match="unknown guess level"):
+        plan_trajectory(simple2, "psem", "velocity")
+    with pytest.raises(ValueError, match="method must be one of"):
+        refine(jt.uav_problem(simple2), jt.Mesh.single(15), "simple", "gauss")
+    with pytest.raises(ValueError, match="relative_tolerance"):
+        RefinementSettings(relative_tolerance=0.5)
+
+
+def test_multi_segment_init_follows_the_path_legs(simple2):
+    path = jt.planning.plan(simple2)
+    from jaxtraj.pipeline import initial_mesh
+
+    mesh = initial_mesh(path, "multi", 15)
+    assert mesh.n_segments == len(path.waypoints_m) - 1 and set(mesh.points) == {15}
+
+
+def test_cli_plan(tmp_path, capsys):
+    out, png = tmp_path / "plan.json", tmp_path / "plan.png"
+    rc = main(["plan", "--world", "random_columns", "--method", "psm", "--max-iterations", "2", "--json", str(out),
+               "--plot", str(png), "--no-cache"])  # fmt: skip
+    assert png.stat().st_size > 50_000
+    report = json.loads(out.read_text())
+    assert rc == (0 if report["success"] else 1)
+    for key in ("refinement_iterations", "abs_error_max", "rel_error_max", "stop_reason", "history", "criterion",
+                "sum_violation", "obstacle_violation", "min_clearance_dense", "trajectory", "path"):  # fmt: skip
+        assert key in report
+    assert set(report["time"]) == {"path_s", "guess_s", "compile_s", "solve_s", "total_s"}
+    assert len(report["history"]) == report["refinement_iterations"] <= 2
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("[")]
+    assert len(lines) == report["refinement_iterations"]
+    main(["plan", "--world", "random_columns", "--method", "psm", "--max-iterations", "1", "--quiet", "--no-cache"])
+    assert not [line for line in capsys.readouterr().out.splitlines() if line.startswith("[")]
