@@ -1,6 +1,6 @@
 """Fixed-mesh NLP benchmark: compile vs solve time, IPOPT iterations, callback share.
 
-Solves the paper's UAV problem on ``simple2`` and ``random_columns`` (guess: position
+Each solve is capped at 30 s of IPOPT wall time. Solves the paper's UAV problem on ``simple2`` and ``random_columns`` (guess: position
 spline through the world's stored Lazy Theta* path) on PSM meshes of N = 15, 30, 60 points
 and PSEM meshes of 4 x 15 and 8 x 15, each ``--repeats`` times in one process. The first
 solve of a shape pays the JIT compilation; the later ones must recompile nothing (their
@@ -26,7 +26,7 @@ def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
     world = jt.load_world(world_name)
     problem = jt.uav_problem(world)
     guess = jt.position_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
-    sols = [jt.solve(problem, mesh, guess) for _ in range(repeats)]
+    sols = [jt.solve(problem, mesh, guess, {"max_wall_time": 30.0}) for _ in range(repeats)]
     first, rest = sols[0], sols[1:] or sols
     solve_s = statistics.median(s.timings.solve_s for s in rest)
     callback_s = statistics.median(s.timings.callback_s for s in rest)
@@ -34,7 +34,7 @@ def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
         "world": world_name,
         "mesh": f"{method} {'x'.join(map(str, mesh.points)) if mesh.n_segments == 1 else f'{mesh.n_segments}x{mesh.points[0]}'}",
         "nodes": mesh.n_nodes,
-        "status": first.message.split(" (")[0][:34] if not first.success else "converged",
+        "status": "converged" if first.success else first.message.split(" (")[0].split(":")[0][:34],
         "iterations": first.iterations,
         "objective": first.objective,
         "compile_first_s": first.timings.compile_s,
@@ -63,7 +63,11 @@ def main() -> None:
     parser.add_argument("--markdown", help="also write the table to this file")
     args = parser.parse_args()
     start = time.perf_counter()
-    rows = [run(w, m, mesh, args.repeats) for w in ("simple2", "random_columns") for m, mesh in MESHES]
+    rows = []
+    for w in ("simple2", "random_columns"):
+        for m, mesh in MESHES:
+            rows.append(run(w, m, mesh, args.repeats))
+            print(markdown(rows[-1:]).splitlines()[-1], flush=True)
     table = markdown(rows)
     info = f"{platform.processor() or platform.machine()}, {platform.python_version()}, repeats={args.repeats}"
     print(table)

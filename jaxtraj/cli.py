@@ -101,18 +101,17 @@ def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
     return report
 
 
-def _guess(level: str, world, problem):
-    from .guess import simple_guess
-    from .levels import position_guess
-
-    if level == "simple":
-        return simple_guess(problem)
-    waypoints = world.cells_to_metres(world.lazy_theta_path_cells)
-    return position_guess(waypoints, world.start, world.goal)
+def _write_json(path: Path | None, report: dict) -> None:
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(report, indent=1))
+        print(f"wrote {path}")
 
 
 def _solve(args) -> int:
     from .mesh import Mesh
+    from .pipeline import make_guess
+    from .planning import plan
     from .solver import solve
     from .uav import uav_problem
     from .worlds import load_world
@@ -120,7 +119,8 @@ def _solve(args) -> int:
     world = load_world(args.world)
     mesh = Mesh.uniform(args.segments, args.points)
     problem = uav_problem(world)
-    guess = _guess(args.guess, world, problem)
+    path = plan(world)
+    guess = make_guess(args.guess, world, path, problem)
     options: dict[str, Any] = {"hessian_approximation": args.hessian}
     if args.max_iter is not None:
         options["max_iter"] = args.max_iter
@@ -133,14 +133,11 @@ def _solve(args) -> int:
         f"iterations={solution.iterations} min clearance (dense)={report['min_clearance_dense']:.3g} m "
         f"compile={solution.timings.compile_s:.2f}s solve={solution.timings.solve_s:.2f}s"
     )
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1))
-        print(f"wrote {args.json}")
+    _write_json(args.json, report)
     if args.plot:
         from .plot import plot_trajectory_xy
 
-        waypoints = world.cells_to_metres(world.lazy_theta_path_cells) if args.guess == "position" else None
+        waypoints = path.waypoints_m if args.guess == "position" else None
         print(f"wrote {plot_trajectory_xy(solution, world, args.plot, waypoints=waypoints)}")
     return 0 if solution.success else 1
 
@@ -199,10 +196,7 @@ def _plan(args) -> int:
         f"obstacle viol={report['obstacle_violation']:.3g} min clearance={report['min_clearance_dense']:.3g} m "
         f"total={result.time['total_s']:.2f}s (compile {result.time['compile_s']:.2f}s, solve {result.time['solve_s']:.2f}s)"
     )
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1))
-        print(f"wrote {args.json}")
+    _write_json(args.json, report)
     if args.plot:
         from .plot import plot_plan
 
@@ -220,10 +214,7 @@ def _path(args) -> int:
         f"{world.name}: {path.algorithm} path with {len(path.waypoints_cells)} waypoints, {path.length_m:.3f} m, "
         f"{path.expansions} expansions, {1e3 * path.time_s:.1f} ms, min clearance {path.min_clearance_m:.3f} m"
     )
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(path.as_dict(), indent=1))
-        print(f"wrote {args.json}")
+    _write_json(args.json, path.as_dict())
     if args.plot:
         from .plot import plot_path
 

@@ -30,6 +30,17 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "linear_solver": "mumps",
 }
 
+#: IPOPT's ApplicationReturnStatus names, for codes cyipopt has no message for
+STATUS_NAMES = {
+    0: "Solve_Succeeded", 1: "Solved_To_Acceptable_Level", 2: "Infeasible_Problem_Detected",
+    3: "Search_Direction_Becomes_Too_Small", 4: "Diverging_Iterates", 5: "User_Requested_Stop",
+    6: "Feasible_Point_Found", -1: "Maximum_Iterations_Exceeded", -2: "Restoration_Failed",
+    -3: "Error_In_Step_Computation", -4: "Maximum_CpuTime_Exceeded", -5: "Maximum_WallTime_Exceeded",
+    -10: "Not_Enough_Degrees_Of_Freedom", -11: "Invalid_Problem_Definition", -12: "Invalid_Option",
+    -13: "Invalid_Number_Detected", -100: "Unrecoverable_Exception", -101: "NonIpopt_Exception_Thrown",
+    -102: "Insufficient_Memory", -199: "Internal_Error",
+}  # fmt: skip
+
 #: IPOPT return codes counted as success: 0 Solve_Succeeded. (1, "Solved to acceptable
 #: level", is reported as not successful: the result did not meet the requested tolerance.)
 SUCCESS_STATUSES = (0,)
@@ -168,6 +179,8 @@ def run_ipopt(
     message = info["status_msg"]
     if isinstance(message, bytes):
         message = message.decode()
+    if "unknown" in str(message).lower():
+        message = STATUS_NAMES.get(int(info["status"]), f"IPOPT status {int(info['status'])}")
     return IpoptResult(
         z=np.asarray(z),
         objective=float(info["obj_val"]),

@@ -29,7 +29,7 @@ __all__ = ["CHUNK", "NodeModel", "node_model", "BlockPatterns", "block_patterns"
            "node_second", "compilation_count"]  # fmt: skip
 
 #: nodes per kernel call; a mesh of M nodes costs ceil(M / CHUNK) calls
-CHUNK = 64
+CHUNK = 32
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from .solution import bound_excess, dense_times
 from .uav import clearance, uav_problem
 from .worlds import World
 
-__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "table_measures"]
+__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "make_guess", "table_measures"]
 
 GUESS_LEVELS = ("simple", "position")
 INITS = ("single", "multi")
@@ -79,7 +79,8 @@ def initial_mesh(path: Path, init: str, points: int, model: Crazyflie = CRAZYFLI
     raise ValueError(f"init must be one of {INITS}, got {init!r}")
 
 
-def _guess(level: str, world: World, path: Path, problem, model: Crazyflie) -> Guess:
+def make_guess(level: str, world: World, path: Path, problem, model: Crazyflie = CRAZYFLIE) -> Guess:
+    """The initial guess of ``level`` (one of :data:`GUESS_LEVELS`) for ``world`` from ``path``."""
     if level == "simple":
         return simple_guess(problem)
     if level == "position":
@@ -145,7 +146,7 @@ def plan_trajectory(
     path_s = time.perf_counter() - start
     t0 = time.perf_counter()
     problem = uav_problem(world, model)
-    first_guess = _guess(guess, world, path, problem, model)
+    first_guess = make_guess(guess, world, path, problem, model)
     mesh = initial_mesh(path, init, points or settings.min_points, model)
     guess_s = time.perf_counter() - t0
     refinement = refine(problem, mesh, first_guess, method, settings, options, progress)

@@ -17,6 +17,14 @@ from .worlds import World  # noqa: E402
 __all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan"]
 
 
+def _save(fig, out: str | Path, dpi: int = 120) -> Path:
+    target = Path(out)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(target, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return target
+
+
 def draw_world(ax, world: World, grid: bool = True) -> None:
     """Draw blocked cells, obstacles with keep-out circles, start and goal on ``ax`` (x right, y up)."""
     if grid:
@@ -52,11 +60,7 @@ def plot_trajectory_xy(solution: Solution, world: World, path: str | Path, waypo
     status = "converged" if solution.success else f"NOT converged: {solution.message[:40]}"
     ax.set_title(title or f"{world.name}: J = {solution.objective:.3g}, t_f = {solution.tf:.2f} s ({status})", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def plot_path(path, world: World, out: str | Path) -> Path:
@@ -71,11 +75,7 @@ def plot_path(path, world: World, out: str | Path) -> Path:
         fontsize=9,
     )
     ax.legend(loc="upper left", fontsize=7)
-    target = Path(out)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(target, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return target
+    return _save(fig, out)
 
 
 def _draw_speed(ax, fig, solution: Solution) -> None:
@@ -138,8 +138,4 @@ def plot_plan(result, out: str | Path) -> Path:
     f.legend(fontsize=7)
     status = "converged" if result.success else "NOT converged"
     fig.suptitle(f"{world.name}: {result.method.upper()}, guess {result.guess}, {result.init}-segment init ({status})")
-    target = Path(out)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(target, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return target
+    return _save(fig, out, dpi=100)

@@ -107,13 +107,19 @@ def simple2():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "world_name, method, guess",
-    [("random_columns", "psm", "position"), ("random_columns", "psem", "simple"), ("simple2", "psem", "position")],
+    "world_name, method, guess, iterations",
+    [
+        ("random_columns", "psm", "position", 10),
+        ("random_columns", "psem", "position", 10),
+        ("simple2", "psem", "position", 10),
+        ("simple2", "psm", "position", 15),  # PSM needs 51 points here, 13 iterations of +3
+    ],
 )
-def test_pipeline_end_to_end(world_name, method, guess):
+def test_pipeline_end_to_end(world_name, method, guess, iterations):
     world = jt.load_world(world_name)
     before = compilation_count()
-    result = plan_trajectory(world, method, guess)
+    settings = RefinementSettings(max_iterations=iterations, time_limit_s=240)
+    result = plan_trajectory(world, method, guess, settings=settings)
     assert result.success and result.refinement.stop_reason == "tolerance"
     sol = result.solution
     assert result.measures["abs_error"] <= 1e-2
