@@ -19,9 +19,7 @@ from . import quadrotor
 from .guess import Guess
 from .quadrotor import CRAZYFLIE, Crazyflie
 
-__all__ = ["PATH_LEVELS", "waypoint_times", "position_guess"]
-
-PATH_LEVELS = ("position",)
+__all__ = ["waypoint_times", "position_guess"]
 
 
 def waypoint_times(waypoints: np.ndarray, velocity_max: float) -> np.ndarray:

@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-import jax
 import numpy as np
 
 from . import chebyshev
 from .mesh import Mesh
+from .nodes import node_model, node_values
 from .ocp import OCP
 
 __all__ = ["Solution", "Timings", "Metrics", "dense_times", "bound_excess", "compute_metrics"]
@@ -137,9 +137,8 @@ class Solution:
 
     def path_values(self, t) -> np.ndarray:
         """Path-constraint values ``h`` on the interpolants at ``t`` (K,), shape ``(K, n_path)``."""
-        x, u = self.state(t), self.control(t)
-        h = jax.vmap(self.problem.path_constraints, in_axes=(0, 0, None))(x, u, self.problem.params)
-        return np.asarray(h)
+        w = np.concatenate([self.state(t), self.control(t)], axis=1)
+        return node_values(node_model(self.problem), w, self.problem.params)[2]
 
     def summary(self) -> dict[str, Any]:
         """Plain-data summary (JSON-ready) without the trajectory."""
@@ -166,9 +165,8 @@ def compute_metrics(problem: OCP, states, controls, defects, path_dense) -> Metr
     state_excess = bound_excess(states, problem.state_lower, problem.state_upper)
     control_excess = bound_excess(controls, problem.control_lower, problem.control_upper)
     if problem.n_path:
-        h_nodes = np.asarray(
-            jax.vmap(problem.path_constraints, in_axes=(0, 0, None))(states, controls, problem.params)
-        )
+        w = np.concatenate([states, controls], axis=1)
+        h_nodes = node_values(node_model(problem), w, problem.params)[2]
         path_nodes = bound_excess(h_nodes, problem.path_lower, problem.path_upper)
         path_dense = bound_excess(path_dense, problem.path_lower, problem.path_upper)
     else:
