@@ -233,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 w = load_world(name)
                 print(f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} {len(w.obstacle_centres):4d} obstacles")
             return 0
-        if not getattr(args, "no_cache", False):
+        if args.command in ("solve", "plan") and not args.no_cache:
             from .cache import enable_compilation_cache
 
             enable_compilation_cache()
