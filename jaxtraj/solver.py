@@ -19,16 +19,23 @@ from .transcription import NLP, transcribe
 
 __all__ = ["solve", "build_nlp", "initial_point"]
 
-# Block patterns depend only on the problem's functions; detecting them costs a few eager
-# JAX evaluations, so keep them per problem (saves time only, never changes a result).
+# Block patterns depend only on the problem's functions; detecting them compiles and runs the
+# node kernels at random points, so keep them per problem (saves time only, never changes a result).
 _PATTERNS: "weakref.WeakKeyDictionary[OCP, BlockPatterns]" = weakref.WeakKeyDictionary()
+
+
+def _patterns(problem: OCP) -> tuple[BlockPatterns, float]:
+    """The problem's block patterns and the seconds spent detecting them now (0 when cached)."""
+    if problem in _PATTERNS:
+        return _PATTERNS[problem], 0.0
+    start = time.perf_counter()
+    _PATTERNS[problem] = block_patterns(problem)
+    return _PATTERNS[problem], time.perf_counter() - start
 
 
 def build_nlp(problem: OCP, mesh: Mesh, time_scale: float = 1.0) -> NLP:
     """Transcribe ``problem`` on ``mesh`` (block patterns cached per problem)."""
-    if problem not in _PATTERNS:
-        _PATTERNS[problem] = block_patterns(problem)
-    return transcribe(problem, mesh, time_scale=time_scale, patterns=_PATTERNS[problem])
+    return transcribe(problem, mesh, time_scale=time_scale, patterns=_patterns(problem)[0])
 
 
 def initial_point(nlp: NLP, guess: Guess) -> np.ndarray:
@@ -70,12 +77,9 @@ def solve(
     """
     start = time.perf_counter()
     guess = resolve_guess(problem, guess)
-    compile_s = 0.0
-    if problem not in _PATTERNS:  # first use of this problem: pattern detection compiles the kernels
-        compile_start = time.perf_counter()
-        _PATTERNS[problem] = block_patterns(problem)
-        compile_s += time.perf_counter() - compile_start
-    nlp = build_nlp(problem, mesh, time_scale=guess.tf)
+    # first use of a problem: pattern detection compiles the node kernels
+    patterns, compile_s = _patterns(problem)
+    nlp = transcribe(problem, mesh, time_scale=guess.tf, patterns=patterns)
     z0 = initial_point(nlp, guess)
     exact_hessian = (options or {}).get("hessian_approximation", "exact") == "exact"
     compile_start = time.perf_counter()
