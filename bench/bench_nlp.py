@@ -25,7 +25,7 @@ MESHES = [("psm", jt.Mesh.single(15)), ("psm", jt.Mesh.single(30)), ("psm", jt.M
 def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
     world = jt.load_world(world_name)
     problem = jt.uav_problem(world)
-    guess = jt.position_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
+    guess = jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
     sols = [jt.solve(problem, mesh, guess, {"max_wall_time": 30.0}) for _ in range(repeats)]
     first, rest = sols[0], sols[1:] or sols
     solve_s = statistics.median(s.timings.solve_s for s in rest)

@@ -7,8 +7,8 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from .guess import Guess, simple_guess  # noqa: E402
-from .levels import position_guess  # noqa: E402
+from .guess import Guess, constrain, simple_guess  # noqa: E402
+from .levels import path_guess  # noqa: E402
 from .mesh import Mesh  # noqa: E402
 from .ocp import OCP  # noqa: E402
 from .quadrotor import CRAZYFLIE, Crazyflie  # noqa: E402
@@ -26,8 +26,9 @@ __all__ = [
     "Solution",
     "World",
     "available_worlds",
+    "constrain",
     "load_world",
-    "position_guess",
+    "path_guess",
     "simple_guess",
     "solve",
     "uav_problem",

@@ -4,7 +4,9 @@ A :class:`Guess` is a final time and two functions of time. It can come from arr
 any time grid (linear interpolation), from an earlier solution (its own polynomial
 interpolant: the warm start of mesh refinement), or from a named level. The only level
 that needs nothing but the OCP is ``"simple"`` (the paper's straight-line interpolation
-between the boundary values); the path-based levels build on the planner.
+between the boundary values); the path-based levels are in :mod:`jaxtraj.levels`.
+:func:`constrain` makes any guess respect an OCP's bounds and boundary values (the paper
+tables' "Constr." column).
 """
 
 from __future__ import annotations
@@ -16,9 +18,7 @@ import numpy as np
 
 from .ocp import OCP
 
-__all__ = ["Guess", "simple_guess", "resolve_guess", "LEVELS"]
-
-LEVELS = ("simple",)
+__all__ = ["Guess", "simple_guess", "constrain", "resolve_guess"]
 
 TimeFunction = Callable[[np.ndarray], np.ndarray]
 
@@ -109,10 +109,34 @@ def simple_guess(problem: OCP) -> Guess:
     return Guess.from_arrays([0.0, tf], np.stack([x0, xf]), np.stack([u0, uf]), label="simple")
 
 
+def constrain(guess: Guess, problem: OCP) -> Guess:
+    """``guess`` clipped into the problem's state and control bounds, with its values at
+    ``t <= 0`` and ``t >= tf`` replaced by the fixed (non-NaN) initial and final boundary values."""
+    tf = guess.tf
+
+    def clipped(fn, lower, upper, first, last):
+        def values(t):
+            t = np.atleast_1d(np.asarray(t, dtype=float))
+            v = np.clip(np.asarray(fn(t), dtype=float), lower, upper)
+            for at_end, fixed in ((t <= 0.0, first), (t >= tf, last)):
+                mask = at_end[:, None] & ~np.isnan(fixed)[None, :]
+                v = np.where(mask, np.nan_to_num(fixed)[None, :], v)
+            return v
+
+        return values
+
+    return Guess(
+        tf,
+        clipped(guess.state, problem.state_lower, problem.state_upper, problem.initial_state, problem.final_state),
+        clipped(guess.control, problem.control_lower, problem.control_upper, problem.initial_control, problem.final_control),
+        label=guess.label + "+constr",
+    )
+
+
 def resolve_guess(problem: OCP, guess: "Guess | str") -> Guess:
     """A :class:`Guess` as given, or the named generic level (``"simple"``)."""
     if isinstance(guess, Guess):
         return guess
     if guess == "simple":
         return simple_guess(problem)
-    raise ValueError(f"unknown guess {guess!r}: pass a Guess or one of {LEVELS}")
+    raise ValueError(f"unknown guess {guess!r}: pass a Guess or 'simple'")

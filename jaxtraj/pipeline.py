@@ -23,8 +23,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from .guess import Guess, simple_guess
-from .levels import position_guess, waypoint_times
+from .guess import Guess, constrain, simple_guess
+from .levels import LEVELS, path_guess, waypoint_times
 from .mesh import Mesh
 from .planning import Path, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
@@ -35,7 +35,7 @@ from .worlds import World
 
 __all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "make_guess", "table_measures"]
 
-GUESS_LEVELS = ("simple", "position")
+GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
 
 
@@ -45,7 +45,8 @@ class PlanResult:
 
     Attributes:
         world, path: the scenario and the planned path.
-        method, guess, init: how it was solved.
+        method, guess, init: how it was solved (``guess`` is the guess's label, e.g.
+            ``"angular_rate+control+constr"``).
         refinement: the refinement loop's outcome (final solution, error, history).
         measures: the paper's table measures (see the module docstring).
         time: ``path_s``, ``guess_s``, ``compile_s``, ``solve_s``, ``total_s`` (s).
@@ -79,13 +80,29 @@ def initial_mesh(path: Path, init: str, points: int, model: Crazyflie = CRAZYFLI
     raise ValueError(f"init must be one of {INITS}, got {init!r}")
 
 
-def make_guess(level: str, world: World, path: Path, problem, model: Crazyflie = CRAZYFLIE) -> Guess:
-    """The initial guess of ``level`` (one of :data:`GUESS_LEVELS`) for ``world`` from ``path``."""
+def make_guess(
+    level: str,
+    world: World,
+    path: Path,
+    problem,
+    model: Crazyflie = CRAZYFLIE,
+    control: bool = False,
+    constraints: bool = True,
+) -> Guess:
+    """The initial guess of ``level`` (one of :data:`GUESS_LEVELS`) for ``world`` from ``path``.
+
+    ``control`` adds the thrust and torque guess (levels from ``orientation`` up);
+    ``constraints`` clips the guess into the bounds and sets its ends to the boundary values
+    (:func:`jaxtraj.guess.constrain`; the simple guess satisfies both already).
+    """
     if level == "simple":
+        if control:
+            raise ValueError("the simple guess interpolates the boundary controls; control=True needs a path level")
         return simple_guess(problem)
-    if level == "position":
-        return position_guess(path.waypoints_m, world.start, world.goal, model)
-    raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
+    if level not in GUESS_LEVELS:
+        raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
+    guess = path_guess(path.waypoints_m, world.start, world.goal, level, control, model)
+    return constrain(guess, problem) if constraints else guess
 
 
 def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
@@ -118,6 +135,8 @@ def plan_trajectory(
     method: str = "psem",
     guess: str = "position",
     init: str = "single",
+    control: bool = False,
+    constraints: bool = True,
     settings: RefinementSettings = RefinementSettings(),
     points: int | None = None,
     clearance_path: bool = False,
@@ -132,6 +151,8 @@ def plan_trajectory(
         method: ``"psm"`` (one segment, more points) or ``"psem"`` (segments split).
         guess: initial-guess level, one of :data:`GUESS_LEVELS`.
         init: ``"single"`` segment or ``"multi"`` (one per path leg; PSEM only).
+        control: guess thrust and torque too (see :func:`make_guess`).
+        constraints: clip the guess into the bounds and boundary values (see :func:`make_guess`).
         settings: refinement tolerances and limits.
         points: points per initial segment (default ``settings.min_points``, 15).
         clearance_path: plan the path keeping the keep-out radius (see :func:`jaxtraj.planning.plan`).
@@ -146,7 +167,7 @@ def plan_trajectory(
     path_s = time.perf_counter() - start
     t0 = time.perf_counter()
     problem = uav_problem(world, model)
-    first_guess = make_guess(guess, world, path, problem, model)
+    first_guess = make_guess(guess, world, path, problem, model, control, constraints)
     mesh = initial_mesh(path, init, points or settings.min_points, model)
     guess_s = time.perf_counter() - t0
     refinement = refine(problem, mesh, first_guess, method, settings, options, progress)
@@ -157,4 +178,4 @@ def plan_trajectory(
         "solve_s": sum(r.solve_s for r in refinement.history),
         "total_s": time.perf_counter() - start,
     }
-    return PlanResult(world, path, method, guess, init, refinement, table_measures(refinement, world), timing)
+    return PlanResult(world, path, method, first_guess.label, init, refinement, table_measures(refinement, world), timing)

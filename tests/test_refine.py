@@ -149,7 +149,7 @@ def test_bad_pipeline_arguments(simple2):
     with pytest.raises(ValueError, match="PSM solves a single segment"):
         plan_trajectory(simple2, "psm", "position", "multi")
     with pytest.raises(ValueError, match="unknown guess level"):
-        plan_trajectory(simple2, "psem", "velocity")
+        plan_trajectory(simple2, "psem", "torque")
     with pytest.raises(ValueError, match="method must be one of"):
         refine(jt.uav_problem(simple2), jt.Mesh.single(15), "simple", "gauss")
     with pytest.raises(ValueError, match="relative_tolerance"):

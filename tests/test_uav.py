@@ -5,14 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxtraj import Mesh, chebyshev, load_world, position_guess, solve, uav_problem
+from jaxtraj import Mesh, chebyshev, load_world, path_guess, solve, uav_problem
 from jaxtraj import quadrotor as qd
 from jaxtraj.solution import dense_times
 from jaxtraj.uav import _running_cost, clearance, quaternion_norm_error
 
 
 def stored_path_guess(world):
-    return position_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
+    return path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
 
 
 @pytest.fixture(scope="module")
