@@ -18,12 +18,14 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/jaxtraj plan --world random_columns --method psem --guess position --json $(OUT)/demo_random_columns.json --plot $(OUT)/demo_random_columns.png
+	$(BIN)/jaxtraj levels --world random_columns --levels simple position orientation angular_rate+control --methods psm --csv $(OUT)/demo_levels.csv --plot $(OUT)/demo_levels.png
+	@echo "figures: $(OUT)/demo_random_columns.png $(OUT)/demo_levels.png"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python bench/bench_nlp.py
+	$(BIN)/python bench/bench_guess_levels.py --quick --out $(OUT)/bench
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -1,9 +1,9 @@
-"""Command line: ``jaxtraj worlds | path | solve | plan`` (also ``python -m jaxtraj``).
+"""Command line: ``jaxtraj worlds | path | solve | plan | levels`` (also ``python -m jaxtraj``).
 
 Errors in the input (unknown world, bad option values) print one line and exit with
 status 2. ``solve`` exits with 0 when IPOPT converged and 1 when it did not (the JSON
 then says ``"success": false`` and why); ``plan`` likewise, where success also needs the
-error tolerance met.
+error tolerance met; ``levels`` exits with 1 unless every run succeeded.
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ def _ipopt_option(text: str) -> tuple[str, Any]:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .pipeline import GUESS_LEVELS
+
     parser = argparse.ArgumentParser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("worlds", help="list the built-in worlds")
@@ -46,7 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="path, guess and mesh refinement: the full pipeline")
     pl.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
     pl.add_argument("--method", default="psem", choices=("psm", "psem"))
-    pl.add_argument("--guess", default="position", choices=("simple", "position"), help="initial guess level")
+    pl.add_argument("--guess", default="position", choices=GUESS_LEVELS, help="initial guess level")
+    pl.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
+    pl.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     pl.add_argument("--init", default="single", choices=("single", "multi"), help="one segment, or one per path leg")
     pl.add_argument("--tol", type=float, default=1e-2, help="tolerance on the max absolute error (default 1e-2)")
     pl.add_argument("--max-iterations", type=int, default=10)
@@ -57,11 +61,25 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--quiet", action="store_true", help="no progress lines")
     pl.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
 
+    lv = sub.add_parser("levels", help="compare initial-guess levels: a small grid of the paper's Tables III-VI")
+    lv.add_argument("--world", required=True, help="built-in world name")
+    lv.add_argument("--levels", nargs="+", default=["simple", "position", "orientation", "angular_rate+control"],
+                    help="levels, LEVEL or LEVEL+control (default: simple position orientation angular_rate+control)")
+    lv.add_argument("--methods", nargs="+", default=["psm", "psem"], choices=("psm", "psem"))
+    lv.add_argument("--init", default="single", choices=("single", "multi"))
+    lv.add_argument("--raw", action="store_true", help="do not clip the guesses into the bounds and boundary values")
+    lv.add_argument("--time-limit", type=float, default=30.0, help="wall-clock cap per run (s, default 30)")
+    lv.add_argument("--csv", type=Path, help="write the table to this CSV file")
+    lv.add_argument("--plot", type=Path, help="write the trajectories side by side to this PNG file")
+    lv.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
+
     solve = sub.add_parser("solve", help="solve one fixed-mesh NLP")
     solve.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
     solve.add_argument("--points", type=int, default=30, help="CGL points per segment (default 30)")
     solve.add_argument("--segments", type=int, default=1, help="number of equal segments (1 = PSM, default)")
-    solve.add_argument("--guess", default="simple", choices=("simple", "position"), help="initial guess level")
+    solve.add_argument("--guess", default="simple", choices=GUESS_LEVELS, help="initial guess level")
+    solve.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
+    solve.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     solve.add_argument("--hessian", default="exact", choices=("exact", "limited-memory"))
     solve.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter")
     solve.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE")
@@ -120,13 +138,13 @@ def _solve(args) -> int:
     mesh = Mesh.uniform(args.segments, args.points)
     problem = uav_problem(world)
     path = plan(world)
-    guess = make_guess(args.guess, world, path, problem)
+    guess = make_guess(args.guess, world, path, problem, control=args.control, constraints=not args.raw)
     options: dict[str, Any] = {"hessian_approximation": args.hessian}
     if args.max_iter is not None:
         options["max_iter"] = args.max_iter
     options.update(dict(args.ipopt))
     solution = solve(problem, mesh, guess, options)
-    report = solve_report(solution, world, args.guess)
+    report = solve_report(solution, world, guess.label)
     status = "converged" if solution.success else "NOT CONVERGED"
     print(
         f"{world.name}: {status} ({solution.message}) J={solution.objective:.6g} tf={solution.tf:.4g}s "
@@ -137,7 +155,7 @@ def _solve(args) -> int:
     if args.plot:
         from .plot import plot_trajectory_xy
 
-        waypoints = path.waypoints_m if args.guess == "position" else None
+        waypoints = None if args.guess == "simple" else path.waypoints_m
         print(f"wrote {plot_trajectory_xy(solution, world, args.plot, waypoints=waypoints)}")
     return 0 if solution.success else 1
 
@@ -185,7 +203,7 @@ def _plan(args) -> int:
         )
 
     result = plan_trajectory(
-        world, args.method, args.guess, args.init, settings, clearance_path=args.clearance,
+        world, args.method, args.guess, args.init, args.control, not args.raw, settings, clearance_path=args.clearance,
         progress=None if args.quiet else progress,
     )  # fmt: skip
     report = plan_report(result)
@@ -202,6 +220,33 @@ def _plan(args) -> int:
 
         print(f"wrote {plot_plan(result, args.plot)}")
     return 0 if result.success else 1
+
+
+def _levels(args) -> int:
+    from .refine import RefinementSettings
+    from .study import Config, markdown_table, parse_level, run_grid, write_csv
+
+    for spec in args.levels:
+        parse_level(spec)  # bad specs fail before anything runs
+    configs = [Config(args.world, args.init, spec, not args.raw, m) for spec in args.levels for m in args.methods]
+    columns = ("level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",
+               "obstacle_violation", "min_clearance_dense", "total_s", "points")  # fmt: skip
+
+    def progress(row):
+        print(f"  {row['level']} {row['method']}: {row['status']} ({row['total_s']:.1f} s)", flush=True)
+
+    rows, results = run_grid(configs, RefinementSettings(time_limit_s=args.time_limit), progress)
+    print(f"\n{args.world}, {args.init}-segment init, eps_a,max <= 1e-2, <= 10 iterations, {args.time_limit:g} s cap per run\n")
+    print(markdown_table(rows, columns))
+    if args.csv:
+        write_csv(rows, args.csv)
+        print(f"wrote {args.csv}")
+    if args.plot:
+        from .plot import plot_trajectories
+
+        labels = [f"{r['method']} {r['level']}" for r in rows]
+        print(f"wrote {plot_trajectories(results, args.plot, labels, columns=len(args.methods))}")
+    return 0 if all(r["status"] == "ok" for r in rows) else 1
 
 
 def _path(args) -> int:
@@ -233,7 +278,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 w = load_world(name)
                 print(f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} {len(w.obstacle_centres):4d} obstacles")
             return 0
-        if args.command in ("solve", "plan") and not args.no_cache:
+        if args.command in ("solve", "plan", "levels") and not args.no_cache:
             from .cache import enable_compilation_cache
 
             enable_compilation_cache()
@@ -243,6 +288,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _plan(args)
         if args.command == "solve":
             return _solve(args)
+        if args.command == "levels":
+            return _levels(args)
     except (WorldError, ValueError) as exc:  # PlanningError is a ValueError
         print(f"jaxtraj: error: {exc}", file=sys.stderr)
         return 2

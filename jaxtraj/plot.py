@@ -14,7 +14,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 from .solution import Solution, dense_times  # noqa: E402
 from .worlds import World  # noqa: E402
 
-__all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan"]
+__all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_trajectories"]
 
 
 def _save(fig, out: str | Path, dpi: int = 120) -> Path:
@@ -139,3 +139,27 @@ def plot_plan(result, out: str | Path) -> Path:
     status = "converged" if result.success else "NOT converged"
     fig.suptitle(f"{world.name}: {result.method.upper()}, guess {result.guess}, {result.init}-segment init ({status})")
     return _save(fig, out, dpi=100)
+
+
+def plot_trajectories(results, out: str | Path, labels=None, columns: int = 3) -> Path:
+    """Top views of several :class:`~jaxtraj.pipeline.PlanResult` side by side (the paper's
+    Figs. 3–4): world, Lazy Theta* path (dashed) and trajectory coloured by speed, one panel
+    each, titled with ``labels`` (default: method and guess), J and the stop reason. ``None``
+    entries (runs that raised) get an empty panel. Writes one PNG and returns its path."""
+    results = list(results)
+    labels = labels or [f"{r.method.upper()} {r.guess}" if r else "error" for r in results]
+    rows = -(-len(results) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5.5 * columns, 5 * rows), squeeze=False)
+    for ax, result, label in zip(axes.flat, results, labels):
+        if result is None:
+            ax.set_title(f"{label}: no result", fontsize=9)
+            continue
+        draw_world(ax, result.world, grid=False)
+        wp = result.path.waypoints_m
+        ax.plot(wp[:, 0], wp[:, 1], "--", color="tab:blue", lw=1, zorder=3)
+        _draw_speed(ax, fig, result.solution)
+        status = "ok" if result.success else result.refinement.stop_reason
+        ax.set_title(f"{label}\nJ = {result.solution.objective:.4g}, t_f = {result.solution.tf:.3g} s ({status})", fontsize=9)
+    for ax in list(axes.flat)[len(results):]:
+        ax.axis("off")
+    return _save(fig, out, dpi=90)

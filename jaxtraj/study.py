@@ -1,0 +1,166 @@
+"""Guess-level studies: the experiment grid of the paper's Tables III–VI, run and tabulated.
+
+A :class:`Config` is one cell of the grid (world, init, guess level, constraints, method);
+:func:`paper_grid` lists the paper's grid, :func:`run_config` runs one cell through
+:func:`jaxtraj.pipeline.plan_trajectory` and returns a flat row of the table measures, and
+:func:`markdown_table` / :func:`write_csv` format rows. A run that raises is reported as a
+row with ``status = "error: ..."``; a run stopped by its time cap says ``time_limit``.
+Nothing is dropped.
+
+``init="multi"`` pairs only with PSEM (PSM has one segment), as in the paper's multi-segment
+tables (IV and VI).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .pipeline import GUESS_LEVELS, PlanResult, plan_trajectory
+from .refine import RefinementSettings
+from .worlds import World, load_world
+
+__all__ = ["LEVEL_SPECS", "Config", "paper_grid", "parse_level", "run_config", "run_grid", "markdown_table", "write_csv", "COLUMNS"]
+
+LEVEL_SPECS = ("simple", "position", "velocity", "orientation", "angular_rate", "angular_rate+control")
+
+COLUMNS = (
+    "world", "init", "level", "constr", "method", "status", "iterations", "ipopt_iterations", "criterion", "abs_error",
+    "sum_violation", "obstacle_violation", "total_s", "min_clearance_dense", "compile_s", "solve_s",
+    "points", "segments", "tf",
+)  # fmt: skip
+
+
+def parse_level(spec: str) -> tuple[str, bool]:
+    """``"angular_rate+control"`` -> ``("angular_rate", True)``; ``"position"`` -> ``("position", False)``.
+
+    Raises:
+        ValueError: not ``LEVEL`` or ``LEVEL+control`` with a level of :data:`GUESS_LEVELS`
+            (``+control`` from ``orientation`` up).
+    """
+    level, _, extra = spec.partition("+")
+    if extra not in ("", "control") or level not in GUESS_LEVELS:
+        raise ValueError(f"a level spec is LEVEL or LEVEL+control with LEVEL one of {GUESS_LEVELS}, got {spec!r}")
+    if extra and GUESS_LEVELS.index(level) < GUESS_LEVELS.index("orientation"):
+        raise ValueError(f"+control needs level 'orientation' or higher, got {spec!r}")
+    return level, extra == "control"
+
+
+@dataclass(frozen=True)
+class Config:
+    """One cell of the grid. ``level`` is a :data:`LEVEL_SPECS` entry."""
+
+    world: str
+    init: str
+    level: str
+    constraints: bool
+    method: str
+
+
+def paper_grid(
+    worlds: Sequence[str] = ("simple2", "random_columns"),
+    levels: Sequence[str] = LEVEL_SPECS,
+    inits: Sequence[str] = ("single", "multi"),
+    methods: Sequence[str] = ("psm", "psem"),
+    constraints: Sequence[bool] = (True, False),
+) -> list[Config]:
+    """Every combination, without PSM x multi (see the module docstring)."""
+    return [
+        Config(w, i, lv, c, m)
+        for w in worlds
+        for i in inits
+        for lv in levels
+        for c in constraints
+        for m in methods
+        if not (m == "psm" and i == "multi")
+    ]
+
+
+def _failed_row(config: Config, status: str, total_s: float) -> dict:
+    row = {k: float("nan") for k in COLUMNS}
+    row.update(world=config.world, init=config.init, level=config.level, constr="yes" if config.constraints else "no",
+               method=config.method.upper(), status=status, total_s=total_s, points="", segments="")  # fmt: skip
+    return row
+
+
+def run_config(
+    config: Config, settings: RefinementSettings = RefinementSettings(), world: World | None = None
+) -> tuple[dict, PlanResult | None]:
+    """Run one cell; returns its row with the :data:`COLUMNS` (floats NaN where there is no
+    result) and the :class:`~jaxtraj.pipeline.PlanResult` (``None`` if the run raised)."""
+    world = world or load_world(config.world)
+    start = time.perf_counter()
+    try:
+        level, control = parse_level(config.level)
+        result = plan_trajectory(world, config.method, level, config.init, control, config.constraints, settings)
+    except Exception as exc:  # a broken cell must show up in the table, not end the grid
+        return _failed_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
+    m, sol = result.measures, result.solution
+    row = {
+        **_failed_row(config, "ok" if result.success else result.refinement.stop_reason, result.time["total_s"]),
+        "iterations": result.refinement.iterations,
+        "ipopt_iterations": sum(r.nlp_iterations for r in result.refinement.history),
+        "criterion": m["criterion"],
+        "abs_error": m["abs_error"],
+        "sum_violation": m["sum_violation"],
+        "obstacle_violation": m["obstacle_violation"],
+        "min_clearance_dense": m["min_clearance_dense"],
+        "compile_s": result.time["compile_s"],
+        "solve_s": result.time["solve_s"],
+        "points": "+".join(map(str, sol.mesh.points)),
+        "segments": sol.mesh.n_segments,
+        "tf": sol.tf,
+    }
+    return row, result
+
+
+def run_grid(
+    configs: Iterable[Config], settings: RefinementSettings = RefinementSettings(), progress=None
+) -> tuple[list[dict], list[PlanResult | None]]:
+    """:func:`run_config` for each cell (worlds loaded once); ``progress(row)`` after each.
+    Returns the rows and the results, in the order of ``configs``."""
+    worlds: dict[str, World] = {}
+    rows, results = [], []
+    for config in configs:
+        if config.world not in worlds:
+            worlds[config.world] = load_world(config.world)
+        row, result = run_config(config, settings, worlds[config.world])
+        rows.append(row)
+        results.append(result)
+        if progress:
+            progress(row)
+    return rows, results
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        if np.isnan(value):
+            return "–"
+        return f"{value:.3g}" if abs(value) >= 1e-2 or value == 0 else f"{value:.2e}"
+    return str(value)
+
+
+def markdown_table(rows: Sequence[dict], columns: Sequence[str] = COLUMNS) -> str:
+    """A Markdown table of ``rows`` (dicts) with ``columns``."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(_cell(r.get(c, "")) for c in columns) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def write_csv(rows: Sequence[dict], path: Path | None = None, columns: Sequence[str] = COLUMNS) -> str:
+    """CSV text of ``rows``; also written to ``path`` when given."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(buffer.getvalue())
+    return buffer.getvalue()
+
