@@ -93,15 +93,16 @@ def make_guess(
 
     ``control`` adds the thrust and torque guess (levels from ``orientation`` up);
     ``constraints`` clips the guess into the bounds and sets its ends to the boundary values
-    (:func:`jaxtraj.guess.constrain`; the simple guess satisfies both already).
+    (:func:`jaxtraj.guess.constrain`; a no-op on the simple guess, which satisfies both already).
     """
     if level == "simple":
         if control:
             raise ValueError("the simple guess interpolates the boundary controls; control=True needs a path level")
-        return simple_guess(problem)
-    if level not in GUESS_LEVELS:
+        guess = simple_guess(problem)
+    elif level in GUESS_LEVELS:
+        guess = path_guess(path.waypoints_m, world.start, world.goal, level, control, model)
+    else:
         raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
-    guess = path_guess(path.waypoints_m, world.start, world.goal, level, control, model)
     return constrain(guess, problem) if constraints else guess
 
 

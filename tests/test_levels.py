@@ -194,7 +194,10 @@ def test_constrain_keeps_free_boundary_values_free():
 def test_make_guess_levels_and_errors():
     world = jt.load_world("simple2")
     problem, path = jt.uav_problem(world), jt.planning.plan(world)
-    assert make_guess("simple", world, path, problem).label == "simple"
+    simple, raw = make_guess("simple", world, path, problem), make_guess("simple", world, path, problem, constraints=False)
+    assert (simple.label, raw.label) == ("simple+constr", "simple")
+    t = np.linspace(0.0, simple.tf, 7)
+    np.testing.assert_array_equal(simple.sample(t)[0], raw.sample(t)[0])  # already inside bounds and BCs
     assert make_guess("orientation", world, path, problem).label == "orientation+constr"
     assert make_guess("orientation", world, path, problem, constraints=False).label == "orientation"
     with pytest.raises(ValueError, match="control=True needs a path level"):
