@@ -113,7 +113,7 @@ def _chunked(kernel, model: NodeModel, per_node: list[np.ndarray], params) -> li
     padded += [np.concatenate([a, np.zeros((n_pad,) + a.shape[1:])]) for a in per_node[1:]]
     pieces = []
     for start in range(0, n + n_pad, CHUNK):
-        chunk = [jnp.asarray(a[start : start + CHUNK]) for a in padded]
+        chunk = [a[start : start + CHUNK] for a in padded]  # NumPy straight into the compiled kernel
         pieces.append([np.asarray(o) for o in kernel(model, *chunk, params)])
     return [np.concatenate(parts)[:n] for parts in zip(*pieces)]
 
