@@ -45,7 +45,7 @@ from . import quadrotor
 from .guess import Guess
 from .quadrotor import CRAZYFLIE, Crazyflie
 
-__all__ = ["LEVELS", "SPLINE_CHUNK", "waypoint_times", "position_spline", "flat_outputs", "spline_outputs", "path_guess"]
+__all__ = ["LEVELS", "SPLINE_CHUNK", "waypoint_times", "position_spline", "flat_outputs", "spline_outputs", "check_level", "path_guess"]
 
 LEVELS = ("position", "velocity", "orientation", "angular_rate")
 
@@ -185,6 +185,15 @@ def spline_outputs(
     return {name: np.concatenate([np.asarray(c[name]) for c in chunks])[: times.size] for name in chunks[0]}
 
 
+def check_level(level: str, control: bool = False) -> None:
+    """Raise ``ValueError`` unless ``level`` is one of :data:`LEVELS` and, with ``control``,
+    at least ``orientation`` (the control guess needs the attitude)."""
+    if level not in LEVELS:
+        raise ValueError(f"unknown path guess level {level!r}; use one of {LEVELS}")
+    if control and LEVELS.index(level) < LEVELS.index("orientation"):
+        raise ValueError(f"a control guess needs the attitude: level 'orientation' or higher, not {level!r}")
+
+
 def path_guess(
     waypoints: np.ndarray,
     start: np.ndarray,
@@ -207,11 +216,8 @@ def path_guess(
         A raw :class:`~jaxtraj.guess.Guess` on ``[0, t_f]``, ``t_f`` the time parameterisation's;
         :func:`jaxtraj.guess.constrain` clips it into an OCP's bounds and boundary values.
     """
-    if level not in LEVELS:
-        raise ValueError(f"unknown path guess level {level!r}; use one of {LEVELS}")
+    check_level(level, control)
     depth = LEVELS.index(level)
-    if control and depth < LEVELS.index("orientation"):
-        raise ValueError(f"a control guess needs the attitude: level 'orientation' or higher, not {level!r}")
     knots, coefficients = position_spline(waypoints, start, goal, model.velocity_max)
     tf = float(knots[-1])
     hover_x, hover_u = quadrotor.hover_state(np.zeros(3)), quadrotor.hover_control(model)

@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from .guess import Guess, constrain, simple_guess
-from .levels import LEVELS, path_guess, waypoint_times
+from .levels import LEVELS, check_level, path_guess, waypoint_times
 from .mesh import Mesh
 from .planning import Path, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
@@ -33,7 +33,7 @@ from .solution import bound_excess, dense_times
 from .uav import clearance, uav_problem
 from .worlds import World
 
-__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "make_guess", "table_measures"]
+__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
 
 GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
@@ -80,6 +80,18 @@ def initial_mesh(path: Path, init: str, points: int, model: Crazyflie = CRAZYFLI
     raise ValueError(f"init must be one of {INITS}, got {init!r}")
 
 
+def check_guess(level: str, control: bool = False) -> None:
+    """Raise ``ValueError`` unless ``level`` is one of :data:`GUESS_LEVELS` and ``control`` is
+    possible for it (path levels from ``orientation`` up)."""
+    if level == "simple":
+        if control:
+            raise ValueError("the simple guess interpolates the boundary controls; control=True needs a path level")
+    elif level not in GUESS_LEVELS:
+        raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
+    else:
+        check_level(level, control)
+
+
 def make_guess(
     level: str,
     world: World,
@@ -95,14 +107,11 @@ def make_guess(
     ``constraints`` clips the guess into the bounds and sets its ends to the boundary values
     (:func:`jaxtraj.guess.constrain`; a no-op on the simple guess, which satisfies both already).
     """
+    check_guess(level, control)
     if level == "simple":
-        if control:
-            raise ValueError("the simple guess interpolates the boundary controls; control=True needs a path level")
         guess = simple_guess(problem)
-    elif level in GUESS_LEVELS:
-        guess = path_guess(path.waypoints_m, world.start, world.goal, level, control, model)
     else:
-        raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
+        guess = path_guess(path.waypoints_m, world.start, world.goal, level, control, model)
     return constrain(guess, problem) if constraints else guess
 
 

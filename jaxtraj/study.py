@@ -22,7 +22,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .pipeline import GUESS_LEVELS, PlanResult, plan_trajectory
+from .pipeline import PlanResult, check_guess, plan_trajectory
 from .refine import RefinementSettings
 from .worlds import World, load_world
 
@@ -41,14 +41,13 @@ def parse_level(spec: str) -> tuple[str, bool]:
     """``"angular_rate+control"`` -> ``("angular_rate", True)``; ``"position"`` -> ``("position", False)``.
 
     Raises:
-        ValueError: not ``LEVEL`` or ``LEVEL+control`` with a level of :data:`GUESS_LEVELS`
-            (``+control`` from ``orientation`` up).
+        ValueError: not ``LEVEL`` or ``LEVEL+control``, or not a guess
+            :func:`~jaxtraj.pipeline.check_guess` accepts.
     """
     level, _, extra = spec.partition("+")
-    if extra not in ("", "control") or level not in GUESS_LEVELS:
-        raise ValueError(f"a level spec is LEVEL or LEVEL+control with LEVEL one of {GUESS_LEVELS}, got {spec!r}")
-    if extra and GUESS_LEVELS.index(level) < GUESS_LEVELS.index("orientation"):
-        raise ValueError(f"+control needs level 'orientation' or higher, got {spec!r}")
+    if extra not in ("", "control"):
+        raise ValueError(f"a level spec is LEVEL or LEVEL+control, got {spec!r}")
+    check_guess(level, extra == "control")
     return level, extra == "control"
 
 

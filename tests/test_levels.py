@@ -1,6 +1,7 @@
 """Initial-guess levels: analytic flat outputs, the path guess, the constrained guess."""
 
 from dataclasses import replace
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -10,7 +11,7 @@ import pytest
 import jaxtraj as jt
 from jaxtraj import quadrotor as qd
 from jaxtraj.guess import constrain
-from jaxtraj.levels import LEVELS, flat_outputs, path_guess, position_spline, spline_outputs, waypoint_times
+from jaxtraj.levels import LEVELS, _piecewise_cubic, flat_outputs, path_guess, position_spline, spline_outputs, waypoint_times
 from jaxtraj.pipeline import make_guess
 
 M = jt.CRAZYFLIE
@@ -93,14 +94,10 @@ def test_control_guess_reproduces_the_dynamics_without_drag():
 def test_compiled_spline_outputs_equal_the_op_by_op_ones_for_any_number_of_times():
     waypoints = np.array([[0.0, 0.0], [1.0, 0.5], [1.5, 1.5], [0.5, 2.0]])
     knots, coefficients = position_spline(waypoints, np.array([0.0, 0.0, 1.0]), np.array([0.5, 2.0, 1.4]), 2.0)
-    def position(t):
-        i = jnp.clip(jnp.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
-        c, s = jnp.asarray(coefficients)[:, i], t - jnp.asarray(knots)[i]
-        return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
-
+    position = jax.jit(partial(_piecewise_cubic, jnp.asarray(knots), jnp.asarray(coefficients)))
     for n in (1, 64, 65):
         t = np.linspace(0.0, knots[-1], n)
-        compiled, reference = spline_outputs(knots, coefficients, t), flat_outputs(jax.jit(position), t)
+        compiled, reference = spline_outputs(knots, coefficients, t), flat_outputs(position, t)
         for name in reference:
             np.testing.assert_allclose(compiled[name], reference[name], rtol=1e-12, atol=1e-14, err_msg=name)
 

@@ -19,7 +19,7 @@ def test_parse_level():
     assert parse_level("position") == ("position", False)
     assert parse_level("angular_rate+control") == ("angular_rate", True)
     for bad in ("orientation+torque", "torque", "velocity+control"):
-        with pytest.raises(ValueError, match="LEVEL\\+control|needs level 'orientation'"):
+        with pytest.raises(ValueError, match="LEVEL\\+control|unknown guess level|needs the attitude"):
             parse_level(bad)
 
 
@@ -34,7 +34,7 @@ def test_paper_grid_is_the_tables_grid():
 
 def test_a_cell_that_raises_is_a_row_that_says_so():
     row, result = run_config(Config("simple2", "single", "simple+control", True, "psm"))
-    assert result is None and row["status"].startswith("error: ValueError: +control needs level")
+    assert result is None and row["status"].startswith("error: ValueError: the simple guess interpolates")
     assert math.isnan(row["criterion"]) and row["method"] == "PSM" and row["constr"] == "yes"
     assert set(COLUMNS) <= set(row)
 
@@ -58,7 +58,7 @@ def test_tables_and_csv():
 
 def test_cli_levels(tmp_path, capsys):
     assert main(["levels", "--world", "random_columns", "--levels", "torque"]) == 2
-    assert "LEVEL or LEVEL+control" in capsys.readouterr().err
+    assert "unknown guess level 'torque'" in capsys.readouterr().err
     out = tmp_path / "levels.csv"
     code = main(["levels", "--world", "random_columns", "--levels", "orientation", "--methods", "psm",
                  "--csv", str(out), "--plot", str(tmp_path / "levels.png"), "--no-cache"])  # fmt: skip
