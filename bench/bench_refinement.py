@@ -1,8 +1,9 @@
 """Refinement benchmark: the full pipeline (path, guess, mesh refinement) per configuration.
 
-``plan_trajectory`` on ``simple2`` and ``random_columns`` with PSM and PSEM and the
-``simple`` and ``position`` guesses (tolerance 1e-2, at most 10 iterations, a wall-clock cap
-per run so a stuck configuration cannot hang the table; capped runs say so). All runs share
+``plan_trajectory`` (through :func:`jaxtraj.study.run_config`) on ``simple2`` and
+``random_columns`` with PSM and PSEM and the ``simple`` and ``position`` guesses
+(tolerance 1e-2, at most 10 iterations, a wall-clock cap per run so a stuck configuration
+cannot hang the table; capped runs say so). All runs share
 one process, so only the first pays the JIT compilation; ``--cold`` additionally times one
 configuration in fresh processes without and with the persistent compilation cache.
 
@@ -19,9 +20,11 @@ import sys
 import tempfile
 import time
 
-import jaxtraj as jt
-from jaxtraj.pipeline import plan_trajectory
 from jaxtraj.refine import RefinementSettings
+from jaxtraj.study import markdown_table, paper_grid, run_config
+
+COLUMNS = ("world", "method", "level", "status", "iterations", "criterion", "abs_error", "points",
+           "obstacle_violation", "min_clearance_dense", "compile_s", "solve_s", "total_s")  # fmt: skip
 
 COLD_SNIPPET = """
 import time, jaxtraj as jt
@@ -42,25 +45,12 @@ def main() -> None:
     parser.add_argument("--cold", action="store_true")
     args = parser.parse_args()
     settings = RefinementSettings(time_limit_s=args.time_limit)
-    print("| world | method | guess | status | iter | J | eps_a,max | points | obstacle viol | min clear [m] "
-          "| path [s] | compile [s] | solve [s] | total [s] |")  # fmt: skip
-    print("|" + "---|" * 14)
-    for world_name in ("simple2", "random_columns"):
-        world = jt.load_world(world_name)
-        for method in ("psm", "psem"):
-            for guess in ("simple", "position"):
-                runs = [plan_trajectory(world, method, guess, settings=settings) for _ in range(args.repeats)]
-                r = runs[-1]
-                total = statistics.median(x.time["total_s"] for x in runs)
-                status = "ok" if r.success else r.refinement.stop_reason
-                m = r.measures
-                print(
-                    f"| {world_name} | {method} | {guess} | {status} | {r.refinement.iterations} | {m['criterion']:.4g} "
-                    f"| {m['abs_error']:.2e} | {'+'.join(map(str, r.solution.mesh.points))} "
-                    f"| {m['obstacle_violation']:.2e} | {m['min_clearance_dense']:.3f} | {r.time['path_s']:.3f} "
-                    f"| {r.time['compile_s']:.2f} | {r.time['solve_s']:.2f} | {total:.2f} |",
-                    flush=True,
-                )
+    configs = paper_grid(levels=("simple", "position"), inits=("single",), constraints=(True,))
+    print("\n".join(markdown_table([], COLUMNS).splitlines()[:2]), flush=True)
+    for config in configs:
+        runs = [run_config(config, settings)[0] for _ in range(args.repeats)]
+        row = dict(runs[-1], total_s=statistics.median(r["total_s"] for r in runs))
+        print(markdown_table([row], COLUMNS).splitlines()[-1], flush=True)
     print(f"\n({platform.machine()}, Python {platform.python_version()}, median of {args.repeats}; one process)")
     if args.cold:
         with tempfile.TemporaryDirectory() as cache:

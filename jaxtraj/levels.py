@@ -222,8 +222,13 @@ def path_guess(
     tf = float(knots[-1])
     hover_x, hover_u = quadrotor.hover_state(np.zeros(3)), quadrotor.hover_control(model)
 
+    last: dict = {}  # Guess.sample asks state() and control() at the same times: evaluate once
+
     def outputs(t):
-        return spline_outputs(knots, coefficients, np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, tf), model)
+        t = np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, tf)
+        if last.get("times") is None or not np.array_equal(last["times"], t):
+            last.update(times=t, values=spline_outputs(knots, coefficients, t, model))
+        return last["values"]
 
     def state(t):
         out = outputs(t)

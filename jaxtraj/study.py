@@ -81,7 +81,8 @@ def paper_grid(
     ]
 
 
-def _failed_row(config: Config, status: str, total_s: float) -> dict:
+def _base_row(config: Config, status: str, total_s: float) -> dict:
+    """The row of ``config`` with ``status`` and ``total_s``; every measure NaN until filled."""
     row = {k: float("nan") for k in COLUMNS}
     row.update(world=config.world, init=config.init, level=config.level, constr="yes" if config.constraints else "no",
                method=config.method.upper(), status=status, total_s=total_s, points="", segments="")  # fmt: skip
@@ -99,10 +100,10 @@ def run_config(
         level, control = parse_level(config.level)
         result = plan_trajectory(world, config.method, level, config.init, control, config.constraints, settings)
     except Exception as exc:  # a broken cell must show up in the table, not end the grid
-        return _failed_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
+        return _base_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
     m, sol = result.measures, result.solution
     row = {
-        **_failed_row(config, "ok" if result.success else result.refinement.stop_reason, result.time["total_s"]),
+        **_base_row(config, "ok" if result.success else result.refinement.stop_reason, result.time["total_s"]),
         "iterations": result.refinement.iterations,
         "ipopt_iterations": sum(r.nlp_iterations for r in result.refinement.history),
         "criterion": m["criterion"],
