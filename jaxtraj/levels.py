@@ -28,7 +28,7 @@ Where we differ from the paper:
   ``tau = I omega' + omega x I omega``. We use the latter; ``tests/test_levels.py`` checks that
   the control guess reproduces ``omega'`` through :func:`jaxtraj.quadrotor.dynamics`.
 * The thrust and torque guesses ignore drag, as the paper's relations do (with the
-  Crazyflie's drag the translational residual is a few per cent of ``m g`` at 2 m/s).
+  Crazyflie's drag the translational residual is about ``4e-6 g`` at 2 m/s per axis).
 """
 
 from __future__ import annotations

@@ -88,7 +88,10 @@ def test_control_guess_reproduces_the_dynamics_without_drag():
     x = np.concatenate([out["position"][0], out["velocity"][0], out["quaternion"][0], out["rate"][0]])
     u = np.concatenate([[out["thrust"][0]], out["torque"][0]])
     residual = np.asarray(qd.dynamics(x, u, M.as_arrays()))[3:6] - accel_at(0.0)
-    assert 0 < np.linalg.norm(residual) < 0.05 * M.g
+    rot = np.asarray(qd.rotation_matrix(x[6:10]))
+    drag = rot @ (u[0] * np.asarray(M.drag) @ rot.T @ x[3:6]) / M.mass  # exactly the term the guess leaves out
+    np.testing.assert_allclose(residual, drag, rtol=1e-6, atol=1e-15)
+    assert 0 < np.linalg.norm(residual) < 1e-5 * M.g
 
 
 def test_compiled_spline_outputs_equal_the_op_by_op_ones_for_any_number_of_times():
