@@ -1,9 +1,10 @@
 """Command line: ``jaxtraj worlds | path | solve | plan | levels`` (also ``python -m jaxtraj``).
 
 Errors in the input (unknown world, bad option values) print one line and exit with
-status 2. ``solve`` exits with 0 when IPOPT converged and 1 when it did not (the JSON
-then says ``"success": false`` and why); ``plan`` likewise, where success also needs the
-error tolerance met; ``levels`` exits with 1 unless every run succeeded.
+status 2. ``solve`` exits with 0 when IPOPT converged and the dense trajectory keeps every
+keep-out zone to within 1 mm, 1 otherwise (the JSON then says ``"success": false`` and why);
+``plan`` likewise, where success also needs the error tolerance met; ``levels`` exits with 1
+unless every run succeeded.
 """
 
 from __future__ import annotations
@@ -56,6 +57,13 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--max-iterations", type=int, default=10)
     pl.add_argument("--time-limit", type=float, default=float("inf"), help="wall-clock limit of the refinement (s)")
     pl.add_argument("--clearance", action="store_true", help="plan the path keeping the keep-out radius")
+    _add_problem_options(pl)
+    pl.add_argument("--rule", default="algebraic", choices=("algebraic", "paper"),
+                    help="points a segment gets: error ~ N^-2 prediction (default) or the paper's P_k")
+    pl.add_argument("--dense-per-interval", type=int, default=50,
+                    help="samples per node interval of the collision check (default 50)")
+    pl.add_argument("--node-only", action="store_true",
+                    help="obstacle rows at the nodes only, no check rows between them (a collision then ends the run)")
     pl.add_argument("--json", type=Path, help="write the report to this JSON file")
     pl.add_argument("--plot", type=Path, help="write the figures to this PNG file")
     pl.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -69,6 +77,7 @@ def _parser() -> argparse.ArgumentParser:
     lv.add_argument("--init", default="single", choices=("single", "multi"))
     lv.add_argument("--raw", action="store_true", help="do not clip the guesses into the bounds and boundary values")
     lv.add_argument("--time-limit", type=float, default=30.0, help="wall-clock cap per run (s, default 30)")
+    _add_problem_options(lv)
     lv.add_argument("--csv", type=Path, help="write the table to this CSV file")
     lv.add_argument("--plot", type=Path, help="write the trajectories side by side to this PNG file")
     lv.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
@@ -81,12 +90,20 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
     solve.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     solve.add_argument("--hessian", default="exact", choices=("exact", "limited-memory"))
+    _add_problem_options(solve)
     solve.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter")
     solve.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE")
     solve.add_argument("--json", type=Path, help="write the report to this JSON file")
     solve.add_argument("--plot", type=Path, help="write the top-view figure to this PNG file")
     solve.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
     return parser
+
+
+def _add_problem_options(parser: argparse.ArgumentParser) -> None:
+    from .uav import DEFAULT_TIME_WEIGHT
+
+    parser.add_argument("--time-weight", type=float, default=DEFAULT_TIME_WEIGHT, metavar="RHO",
+                        help=f"minimise J + RHO t_f (default {DEFAULT_TIME_WEIGHT}); 0 is the paper's problem exactly")
 
 
 def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
@@ -101,8 +118,9 @@ def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
         "world": world.name,
         "method": "psm" if solution.mesh.n_segments == 1 else "psem",
         "guess": guess_label,
-        **{k: summary[k] for k in ("success", "status", "message", "objective", "tf", "nlp_iterations")},
-        **{k: summary[k] for k in ("points", "segments", "variables", "constraints")},
+        **{k: summary[k] for k in ("success", "status", "message", "objective", "criterion", "tf", "nlp_iterations")},
+        "time_weight": solution.problem.time_weight,
+        **{k: summary[k] for k in ("points", "segments", "variables", "constraints", "path_rows", "check_rows")},
         **{k: summary[k] for k in ("jacobian_nonzeros", "hessian_nonzeros", "max_defect", "sum_violation")},
         "obstacle_violation": summary["path_violation"],
         "obstacle_violation_dense": summary["path_violation_dense"],
@@ -131,12 +149,12 @@ def _solve(args) -> int:
     from .pipeline import make_guess
     from .planning import plan
     from .solver import solve
-    from .uav import uav_problem
+    from .uav import CLEARANCE_TOLERANCE, uav_problem
     from .worlds import load_world
 
     world = load_world(args.world)
     mesh = Mesh.uniform(args.segments, args.points)
-    problem = uav_problem(world)
+    problem = uav_problem(world, time_weight=args.time_weight)
     path = plan(world)
     guess = make_guess(args.guess, world, path, problem, control=args.control, constraints=not args.raw)
     options: dict[str, Any] = {"hessian_approximation": args.hessian}
@@ -145,9 +163,11 @@ def _solve(args) -> int:
     options.update(dict(args.ipopt))
     solution = solve(problem, mesh, guess, options)
     report = solve_report(solution, world, guess.label)
-    status = "converged" if solution.success else "NOT CONVERGED"
+    flyable = report["min_clearance_dense"] >= -CLEARANCE_TOLERANCE
+    report["success"] = solution.success and flyable
+    status = "ok" if report["success"] else ("FAILED (collision between nodes)" if solution.success else "NOT CONVERGED")
     print(
-        f"{world.name}: {status} ({solution.message}) J={solution.objective:.6g} tf={solution.tf:.4g}s "
+        f"{world.name}: {status} ({solution.message}) J={solution.criterion:.6g} tf={solution.tf:.4g}s "
         f"iterations={solution.iterations} min clearance (dense)={report['min_clearance_dense']:.3g} m "
         f"compile={solution.timings.compile_s:.2f}s solve={solution.timings.solve_s:.2f}s"
     )
@@ -157,7 +177,7 @@ def _solve(args) -> int:
 
         waypoints = None if args.guess == "simple" else path.waypoints_m
         print(f"wrote {plot_trajectory_xy(solution, world, args.plot, waypoints=waypoints)}")
-    return 0 if solution.success else 1
+    return 0 if report["success"] else 1
 
 
 def plan_report(result) -> dict[str, Any]:
@@ -177,6 +197,7 @@ def plan_report(result) -> dict[str, Any]:
         sum_violation=m["sum_violation"],
         obstacle_violation=m["obstacle_violation"],
         min_clearance_dense=m["min_clearance_dense"],
+        closest_time=m["closest_time"],
         stop_reason=result.refinement.stop_reason,
         history=[r.as_dict() for r in result.refinement.history],
         path=result.path.as_dict(),
@@ -191,23 +212,27 @@ def _plan(args) -> int:
     from .worlds import load_world
 
     world = load_world(args.world)
-    settings = RefinementSettings(tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit)
+    settings = RefinementSettings(
+        tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit, rule=args.rule,
+        dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
+    )  # fmt: skip
 
     def progress(i, rec):
         print(
             f"[{i + 1:2d}] points {'+'.join(map(str, rec.points)):18s} segments {rec.segments:2d} "
             f"eps_a,max {rec.abs_error_max:9.3e} eps_r,max {rec.rel_error_max:6.2f} J {rec.objective:9.5g} "
             f"ipopt {rec.nlp_iterations:4d} {'ok ' if rec.success else 'FAIL'} "
+            f"excess {rec.path_excess:9.2e} check rows {rec.check_rows:4d} "
             f"compile {rec.compile_s:5.2f}s solve {rec.solve_s:5.2f}s",
             flush=True,
         )
 
     result = plan_trajectory(
         world, args.method, args.guess, args.init, args.control, not args.raw, settings, clearance_path=args.clearance,
-        progress=None if args.quiet else progress,
+        progress=None if args.quiet else progress, time_weight=args.time_weight,
     )  # fmt: skip
     report = plan_report(result)
-    status = "converged" if result.success else f"NOT CONVERGED (stop: {result.refinement.stop_reason})"
+    status = "ok" if result.success else f"FAILED (stop: {result.refinement.stop_reason})"
     print(
         f"{world.name}: {status} J={report['criterion']:.6g} eps_a,max={report['abs_error_max']:.3g} "
         f"iterations={report['refinement_iterations']} sum viol={report['sum_violation']:.3g} "
@@ -230,12 +255,12 @@ def _levels(args) -> int:
         parse_level(spec)  # bad specs fail before anything runs
     configs = [Config(args.world, args.init, spec, not args.raw, m) for spec in args.levels for m in args.methods]
     columns = ("level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",
-               "obstacle_violation", "min_clearance_dense", "total_s", "points")  # fmt: skip
+               "obstacle_violation", "min_clearance_dense", "check_rows", "total_s", "points")  # fmt: skip
 
     def progress(row):
         print(f"  {row['level']} {row['method']}: {row['status']} ({row['total_s']:.1f} s)", flush=True)
 
-    rows, results = run_grid(configs, RefinementSettings(time_limit_s=args.time_limit), progress)
+    rows, results = run_grid(configs, RefinementSettings(time_limit_s=args.time_limit), progress, time_weight=args.time_weight)
     print(f"\n{args.world}, {args.init}-segment init, eps_a,max <= 1e-2, <= 10 iterations, {args.time_limit:g} s cap per run\n")
     print(markdown_table(rows, columns))
     if args.csv:

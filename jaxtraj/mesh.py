@@ -4,8 +4,10 @@ A mesh of ``S`` segments has ``points[k]`` CGL points in segment ``k`` and segme
 lengths proportional to ``fractions[k]``. Consecutive segments share their junction
 node, so the mesh has ``sum(points) - (S - 1)`` distinct nodes. PSM is ``S = 1``.
 
-The fractions only place the segments of the *initial guess*; in the NLP the break
-times are decision variables.
+The fractions place the segments: the break times are ``T_k = F_k t_f`` with ``F_k`` the
+cumulative fractions and ``t_f`` free. With ``free_breaks=True`` the fractions only place the
+segments of the initial guess, and every break time is a decision variable (see
+:mod:`jaxtraj.transcription` for why that is not the default).
 """
 
 from __future__ import annotations
@@ -29,12 +31,16 @@ class Mesh:
     Attributes:
         points: number of CGL points of each segment (each >= 3).
         fractions: relative segment lengths, positive; normalised to sum to 1.
+        free_breaks: the break times are free NLP variables (not fixed fractions of ``t_f``).
     """
 
     points: tuple[int, ...]
     fractions: tuple[float, ...]
+    free_breaks: bool
 
-    def __init__(self, points: Sequence[int] | int, fractions: Sequence[float] | None = None) -> None:
+    def __init__(
+        self, points: Sequence[int] | int, fractions: Sequence[float] | None = None, *, free_breaks: bool = False
+    ) -> None:
         pts = (points,) if np.isscalar(points) else tuple(points)
         if not pts:
             raise ValueError("a mesh needs at least one segment")
@@ -53,6 +59,7 @@ class Mesh:
             fr = fr / fr.sum()
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "fractions", tuple(float(f) for f in fr))
+        object.__setattr__(self, "free_breaks", bool(free_breaks))
 
     @classmethod
     def single(cls, points: int) -> "Mesh":
@@ -60,11 +67,15 @@ class Mesh:
         return cls((points,))
 
     @classmethod
-    def uniform(cls, segments: int, points: int) -> "Mesh":
+    def uniform(cls, segments: int, points: int, *, free_breaks: bool = False) -> "Mesh":
         """``segments`` equal segments of ``points`` points each (PSEM)."""
         if int(segments) != segments or segments < 1:
             raise ValueError(f"segments must be a positive integer, got {segments!r}")
-        return cls((points,) * int(segments))
+        return cls((points,) * int(segments), free_breaks=free_breaks)
+
+    def with_segments(self, points: Sequence[int], fractions: Sequence[float]) -> "Mesh":
+        """A mesh of other segments with the same ``free_breaks`` setting."""
+        return Mesh(points, fractions, free_breaks=self.free_breaks)
 
     @property
     def n_segments(self) -> int:
@@ -88,6 +99,15 @@ class Mesh:
     def break_fractions(self) -> np.ndarray:
         """Segment boundaries in [0, 1], shape ``(S + 1,)``."""
         return np.concatenate([[0.0], np.cumsum(self.fractions)])
+
+    def locate(self, times, break_times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Segment index ``(K,)`` and local coordinate ``tau`` in [-1, 1] ``(K,)`` of ``times`` (K,) (s),
+        for break times ``(S + 1,)``; times outside ``[0, t_f]`` are clamped to the ends."""
+        t = np.atleast_1d(np.asarray(times, dtype=float))
+        break_times = np.asarray(break_times, dtype=float)
+        seg = np.clip(np.searchsorted(break_times, t, side="right") - 1, 0, self.n_segments - 1)
+        t0, t1 = break_times[seg], break_times[seg + 1]
+        return seg, np.clip(2.0 * (t - t0) / (t1 - t0) - 1.0, -1.0, 1.0)
 
     def node_times(self, break_times: np.ndarray) -> np.ndarray:
         """Times of the distinct nodes, shape ``(n_nodes,)``, for break times of shape ``(S + 1,)``."""

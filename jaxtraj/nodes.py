@@ -149,6 +149,8 @@ class BlockPatterns:
     hess_rows: np.ndarray  # lower-triangular nonzeros of the per-node Lagrangian Hessian
     hess_cols: np.ndarray
     time_cols: np.ndarray  # entries of w coupled to the break times in the Hessian
+    path_hess_rows: np.ndarray  # nonzeros (both triangles) of the Hessian of mu . h alone
+    path_hess_cols: np.ndarray
 
 
 def block_patterns(problem: OCP, n_probes: int = 3, seed: int = 0) -> BlockPatterns:
@@ -172,10 +174,17 @@ def block_patterns(problem: OCP, n_probes: int = 3, seed: int = 0) -> BlockPatte
         rng.standard_normal((n_probes, problem.n_path)),
         problem.params,
     )
-    jf, jh, grad_l, hess = ((np.asarray(a) != 0).any(axis=0) for a in (jf, jh, grad_cost, hess))
+    path_hess, _, _ = node_second(
+        model, w, np.zeros(n_probes), np.zeros((n_probes, nx)), rng.standard_normal((n_probes, problem.n_path)),
+        problem.params,
+    )  # fmt: skip
+    jf, jh, grad_l, hess, path_hess = ((np.asarray(a) != 0).any(axis=0) for a in (jf, jh, grad_cost, hess, path_hess))
     time_cols = np.flatnonzero(grad_l | jf.any(axis=0))
     jf[np.arange(nx), np.arange(nx)] = True  # the differentiation matrix diagonal lands here
     dyn_rows, dyn_cols = np.nonzero(jf)
     path_rows, path_cols = np.nonzero(jh.reshape(problem.n_path, nw))
     hess_rows, hess_cols = np.nonzero(np.tril(hess | hess.T))
-    return BlockPatterns(dyn_rows, dyn_cols, path_rows, path_cols, hess_rows, hess_cols, time_cols)
+    path_hess_rows, path_hess_cols = np.nonzero(path_hess | path_hess.T)
+    return BlockPatterns(
+        dyn_rows, dyn_cols, path_rows, path_cols, hess_rows, hess_cols, time_cols, path_hess_rows, path_hess_cols
+    )

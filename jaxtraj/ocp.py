@@ -2,14 +2,15 @@
 
 The solver core only sees an :class:`OCP`: it knows nothing about quadrotors. The problem is
 
-    minimise    J = integral_{0}^{t_f} L(x(t), u(t); p) dt
+    minimise    J + rho t_f,   J = integral_{0}^{t_f} L(x(t), u(t); p) dt
     subject to  x'(t) = f(x(t), u(t); p)
                 x_lower <= x(t) <= x_upper,  u_lower <= u(t) <= u_upper
                 h_lower <= h(x(t), u(t); p) <= h_upper          (path constraints)
                 x(0), x(t_f), u(0), u(t_f) fixed where given (NaN = free)
                 tf_min <= t_f <= tf_max                         (t_0 = 0)
 
-with autonomous ``f``, ``L`` and ``h``. The functions are called one node at a time as
+with autonomous ``f``, ``L`` and ``h`` and a time weight ``rho >= 0`` (a Mayer term; 0 by
+default, where the objective is the integral criterion alone). The functions are called one node at a time as
 ``fn(x, u, params)`` with ``x`` of shape ``(n_states,)``, ``u`` of shape ``(n_controls,)``
 and ``params`` the problem's pytree of arrays; they must be JAX-traceable. Passing the
 numbers through ``params`` (rather than closing over them) lets problems that differ
@@ -61,6 +62,10 @@ class OCP:
         path_constraints: ``h(x, u, params) -> (n_path,)`` or ``None``.
         path_lower, path_upper: bounds of ``h`` (default ``[0, inf)``).
         tf_bounds: ``(tf_min, tf_max)`` in seconds; equal values fix ``t_f``.
+        time_weight: ``rho`` (objective units per second), the terminal cost ``rho t_f`` added to
+            the objective. It removes the flat direction of problems whose running cost vanishes
+            at the final state (hovering at the goal costs nothing, so any ``t_f`` beyond the
+            manoeuvre is optimal); 0 keeps the pure integral criterion.
         state_scale, control_scale: typical magnitudes of the variables used to scale
             the NLP (derived from the bounds when ``None``); rounded to powers of two.
         state_names, control_names: labels for plots and tables.
@@ -83,6 +88,7 @@ class OCP:
     path_lower: Any = None
     path_upper: Any = None
     tf_bounds: tuple[float, float] = (0.0, np.inf)
+    time_weight: float = 0.0
     state_scale: Any = None
     control_scale: Any = None
     state_names: tuple[str, ...] = ()
@@ -125,6 +131,10 @@ class OCP:
         if not (0.0 <= tf_min <= tf_max) or np.isnan(tf_max):
             raise ValueError(f"tf_bounds must satisfy 0 <= tf_min <= tf_max, got {self.tf_bounds}")
         set_("tf_bounds", (tf_min, tf_max))
+        rho = float(self.time_weight)
+        if not (np.isfinite(rho) and rho >= 0.0):
+            raise ValueError(f"time_weight must be finite and >= 0, got {self.time_weight!r}")
+        set_("time_weight", rho)
 
         x0, u0 = jnp.zeros(nx), jnp.zeros(nu)
         out = jax.eval_shape(self.dynamics, x0, u0, self.params)

@@ -5,14 +5,21 @@ guess of the requested level on a single segment or one segment per path leg, an
 the PSM or PSEM mesh refinement until ``eps_a,max <= tolerance``. The result holds the
 paper's table measures of the final trajectory, computed on its interpolating polynomials:
 
-* ``criterion``: the objective (Clenshaw–Curtis quadrature, as the NLP);
+* ``criterion``: the paper's integral criterion ``J`` (Clenshaw–Curtis quadrature, as the
+  NLP), without the time weight; ``objective`` is what IPOPT minimised, ``J + rho t_f``;
 * ``abs_error`` / ``rel_error``: ``eps_a,max`` / ``eps_r,max`` of the error evaluator;
 * ``sum_violation``: time integral (Simpson points of the error evaluator) of the summed
   state-bound, control-bound and obstacle excess;
 * ``obstacle_violation``: the obstacle part of it, ``integral sum_o max(0, r_keep - d_o(t)) dt``
   (m s), with ``d_o`` the xy (columns) or xyz (spheres) distance to obstacle ``o``;
-* ``min_clearance_dense``: smallest ``d_o - r_keep`` (m) over ``DENSE_PER_INTERVAL`` points per
-  interval (negative: the trajectory enters a keep-out zone between the nodes).
+* ``min_clearance_dense``: smallest ``d_o - r_keep`` (m) over :data:`REPORT_PER_INTERVAL`
+  points per node interval (negative: the trajectory enters a keep-out zone), and
+  ``closest_time`` (s), where it is smallest;
+* ``check_rows`` / ``path_rows``: obstacle rows the final NLP imposed between / at the nodes.
+
+A plan succeeds only when the refinement loop's three stop conditions hold (IPOPT converged,
+``eps_a,max <= tolerance``, and the dense check keeps every keep-out zone to within 1 mm);
+see :mod:`jaxtraj.refine`.
 """
 
 from __future__ import annotations
@@ -30,13 +37,15 @@ from .planning import Path, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
 from .refine import IterationRecord, Refinement, RefinementSettings, refine
 from .solution import bound_excess, dense_times
-from .uav import clearance, uav_problem
+from .uav import DEFAULT_TIME_WEIGHT, clearance, uav_problem
 from .worlds import World
 
 __all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
 
 GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
+#: samples per node interval of the reported dense clearance (4x the stop rule's default)
+REPORT_PER_INTERVAL = 200
 
 
 @dataclass(frozen=True)
@@ -129,14 +138,20 @@ def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
         obstacle_excess = np.maximum(world.keep_out_radius - d, 0.0).sum(axis=1)
     else:
         obstacle_excess = np.zeros_like(weights)
-    dense = sol.state(dense_times(sol.mesh, sol.break_times))
+    t_dense = dense_times(sol.mesh, sol.break_times, REPORT_PER_INTERVAL)
+    gap = clearance(world, sol.state(t_dense)[:, :3])
+    closest = int(np.argmin(gap))
     return {
-        "criterion": sol.objective,
+        "criterion": sol.criterion,
+        "objective": sol.objective,
         "abs_error": err.abs_max,
         "rel_error": err.rel_max,
         "sum_violation": float(weights @ (state_excess + control_excess + obstacle_excess)),
         "obstacle_violation": float(weights @ obstacle_excess),
-        "min_clearance_dense": float(clearance(world, dense[:, :3]).min()),
+        "min_clearance_dense": float(gap[closest]),
+        "closest_time": float(t_dense[closest]),
+        "check_rows": sol.nlp_size["check_rows"],
+        "path_rows": sol.nlp_size["path_rows"],
     }
 
 
@@ -153,6 +168,8 @@ def plan_trajectory(
     model: Crazyflie = CRAZYFLIE,
     options: Mapping[str, Any] | None = None,
     progress: Callable[[int, IterationRecord], None] | None = None,
+    *,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> PlanResult:
     """Plan, guess and refine a trajectory for ``world``.
 
@@ -169,6 +186,8 @@ def plan_trajectory(
         model: quadrotor parameters.
         options: IPOPT options.
         progress: called after each refinement iteration.
+        time_weight: ``rho`` of the objective ``J + rho t_f`` (:func:`jaxtraj.uav.uav_problem`);
+            0 solves the paper's problem exactly.
     """
     if method == "psm" and init == "multi":
         raise ValueError("PSM solves a single segment; use init='single' or method='psem'")
@@ -176,7 +195,7 @@ def plan_trajectory(
     path = plan(world, "lazy-theta", clearance=clearance_path)
     path_s = time.perf_counter() - start
     t0 = time.perf_counter()
-    problem = uav_problem(world, model)
+    problem = uav_problem(world, model, time_weight=time_weight)
     first_guess = make_guess(guess, world, path, problem, model, control, constraints)
     mesh = initial_mesh(path, init, points or settings.min_points, model)
     guess_s = time.perf_counter() - t0

@@ -88,7 +88,8 @@ def _draw_speed(ax, fig, solution: Solution) -> None:
 def plot_plan(result, out: str | Path) -> Path:
     """The paper's three views and the diagnostics of a :class:`~jaxtraj.pipeline.PlanResult`:
     (a) path on the grid, (b) trajectory coloured by speed, (c) collocation nodes with the
-    keep-out circles, (d) position and velocity against time with the speed bounds,
+    keep-out circles and the closest approach to an obstacle marked, (d) position and velocity
+    against time with the speed bounds,
     (e) controls against their bounds, (f) ``eps_a`` per interval with segment boundaries.
     Writes one PNG and returns its path."""
     world, sol, err = result.world, result.solution, result.refinement.error
@@ -101,12 +102,18 @@ def plot_plan(result, out: str | Path) -> Path:
     a.legend(loc="upper left", fontsize=7)
     draw_world(b, world, grid=False)
     _draw_speed(b, fig, sol)
-    b.set_title(f"(b) trajectory, J = {sol.objective:.4g}, t_f = {sol.tf:.3g} s", fontsize=10)
+    b.set_title(f"(b) trajectory, J = {sol.criterion:.4g}, t_f = {sol.tf:.3g} s", fontsize=10)
     draw_world(c, world, grid=False)
     segments = np.repeat(np.arange(sol.mesh.n_segments), np.asarray(sol.mesh.points) - 1)
     c.scatter(sol.states[:, 0], sol.states[:, 1], s=10, c="k", zorder=4, label="nodes")
     c.plot(*sol.states[sol.mesh.offsets, :2].T, "s", color="tab:orange", ms=6, zorder=5, label="segment starts")
-    c.set_title(f"(c) collocation nodes ({sol.mesh.n_nodes} nodes, {sol.mesh.n_segments} segments)", fontsize=10)
+    m = result.measures
+    if np.isfinite(m["min_clearance_dense"]):
+        closest = sol.state(m["closest_time"])[0]
+        c.plot(closest[0], closest[1], "x", color="tab:red", ms=11, mew=2.5, zorder=6,
+               label=f"closest approach, clearance {1e3 * m['min_clearance_dense']:.1f} mm")  # fmt: skip
+    c.set_title(f"(c) collocation nodes ({sol.mesh.n_nodes} nodes, {sol.mesh.n_segments} segments, "
+                f"{m['check_rows']} check rows)", fontsize=10)  # fmt: skip
     c.legend(loc="upper left", fontsize=7)
     t = np.linspace(0, sol.tf, 400)
     x, u = sol.state(t), sol.control(t)

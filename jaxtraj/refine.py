@@ -2,15 +2,40 @@
 
 Rules, with ``eps`` the tolerance and ``P_k = max(ceil(log_{N_k}(eps_a,max / eps)), 3)``:
 
-* PSM: while ``eps_a,max > eps``, the segment gets ``P_k`` more points.
+* PSM: while ``eps_a,max > eps``, the segment gets more points: ``P_k`` (``rule="paper"``), or
+  (``rule="algebraic"``, the default) as many as an error decaying like ``N^-2`` needs to reach
+  ``eps``, with a 10 % margin: ``N_new = ceil(1.1 N (eps_a,max / eps)^(1/2))``, at least
+  ``N + P_k`` and at most ``2 N``. Where we differ from the paper, and why: near the tolerance
+  ``P_k`` is 3 points whatever the error, and obstacle contacts make the solution only piecewise
+  smooth, so the error falls algebraically (about ``N^-2`` on simple2), not spectrally: the
+  paper's rule stops simple2 at ``eps_a,max = 0.0146`` after 10 iterations (42 points).
 * PSEM: each segment whose ``eps_a,max > eps`` is split at the node of largest deflection
   ``eps_r,i+1 - eps_r,i`` into two segments of ``max(min_points, ceil(N_k / 2))`` points,
   if its ``eps_r,max`` exceeds the relative tolerance or ``N_k + P_k`` would pass the maximum;
-  otherwise it gets ``P_k`` more points. Segments within tolerance stay as they are.
+  otherwise it gets more points by the same rule as PSM. Segments within tolerance stay as
+  they are.
 
 Each new mesh keeps the previous solution's break times (splits add breaks at the split
 nodes' times), and the previous solution's interpolant is the next initial guess
 (primal warm start; the multipliers do not carry over between meshes of different sizes).
+
+**Path constraints between the nodes** (see :mod:`jaxtraj.checks`). After every solve the
+interpolants are sampled at ``dense_per_interval`` points per node interval. Wherever a path
+row comes within ``NEAR x path_tolerance`` of its bound or beyond (the largest excess per node
+interval and row), that row is required at that time from then on: on every later mesh it is imposed there, as a check row between the nodes (or as
+the node's own row where the time falls on a node). The loop stops with success only when
+
+(a) ``eps_a,max <= tolerance``, (b) the last IPOPT solve converged, and (c) no path row is
+exceeded by more than ``path_tolerance`` anywhere on the dense samples.
+
+When (a) and (b) hold but (c) does not, the next iteration solves the same mesh again with the
+new check rows (warm-started); when no new place can be added, or the iterations run out,
+the loop stops with ``"collision"`` (the name says what it means for the UAV problem, whose
+path rows are obstacles; for any OCP it is a path constraint violated between the nodes).
+``row_margin`` prunes node rows: a path row is imposed at a
+node only where the guess comes within ``row_margin`` of its bound there (plus the required
+places), so far obstacles get no rows at all; rows the trajectory later approaches are added by
+the dense check like any other violation.
 """
 
 from __future__ import annotations
@@ -23,16 +48,23 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from . import chebyshev
+from .checks import DenseCheck, RequiredRows, dense_check, near_rows
 from .error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
-from .guess import Guess
+from .guess import Guess, resolve_guess
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution
 from .solver import solve
 
-__all__ = ["RefinementSettings", "IterationRecord", "Refinement", "points_to_add", "refine_psm", "refine_psem", "refine"]
+__all__ = ["RefinementSettings", "IterationRecord", "Refinement", "points_to_add", "new_points", "refine_psm", "refine_psem", "refine"]
 
 METHODS = ("psm", "psem")
+#: points every segment gets when a mesh within tolerance fails to converge twice (P_k's minimum)
+MIN_ADDED = 3
+#: places within NEAR x path_tolerance of violating a row get it too (a row only where the
+#: dense check finds a violation moves the violation to the next interval, solve after solve)
+NEAR = 10.0
+RULES = ("algebraic", "paper")
 
 
 @dataclass(frozen=True)
@@ -41,24 +73,39 @@ class RefinementSettings:
 
     Attributes:
         tolerance: ``eps`` on ``eps_a,max``.
+        rule: how many points a segment gets: ``"algebraic"`` or the paper's ``"paper"`` (``P_k``).
         relative_tolerance: PSEM splits a segment whose ``eps_r,max`` exceeds this.
         min_points, max_points: points per segment.
         max_iterations: NLP solves at most.
         time_limit_s: wall-clock budget of the loop (also passed to IPOPT as ``max_wall_time``).
         n_simpson: Simpson sub-intervals of the error evaluator.
+        dense_per_interval: samples per node interval of the dense path-constraint check.
+        path_tolerance: largest path-row excess (constraint units) the stop rule accepts on the
+            dense samples; for the UAV problem's obstacle rows 1e-3 is exactly 1 mm of clearance.
+        check_points: add check rows where the dense check finds a violation; ``False`` keeps
+            the constraints at the nodes only (a violation between them then ends the loop).
+        row_margin: impose a node's path row only where the guess is within this distance
+            (constraint units) of the row's bound; ``inf`` imposes every row at every node.
     """
 
     tolerance: float = 1e-2
+    rule: str = "algebraic"
     relative_tolerance: float = 2.5
     min_points: int = 15
     max_points: int = 500
     max_iterations: int = 10
     time_limit_s: float = math.inf
     n_simpson: int = SIMPSON_INTERVALS
+    dense_per_interval: int = 50
+    path_tolerance: float = 1e-3
+    check_points: bool = True
+    row_margin: float = math.inf
 
     def __post_init__(self) -> None:
-        if not self.tolerance > 0:
-            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise ValueError(f"tolerance must be finite and positive, got {self.tolerance}")
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
         if not self.relative_tolerance > 1:
             raise ValueError(f"relative_tolerance must exceed 1, got {self.relative_tolerance}")
         if not 3 <= self.min_points <= self.max_points:
@@ -67,6 +114,12 @@ class RefinementSettings:
             raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
         if not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
+        if self.dense_per_interval < 2:
+            raise ValueError(f"dense_per_interval must be >= 2, got {self.dense_per_interval}")
+        if not (math.isfinite(self.path_tolerance) and self.path_tolerance > 0):
+            raise ValueError(f"path_tolerance must be finite and positive, got {self.path_tolerance}")
+        if not self.row_margin > 0:
+            raise ValueError(f"row_margin must be positive, got {self.row_margin}")
 
 
 def points_to_add(n_points: int, abs_max: float, tolerance: float) -> int:
@@ -74,12 +127,22 @@ def points_to_add(n_points: int, abs_max: float, tolerance: float) -> int:
     return max(math.ceil(math.log(abs_max / tolerance) / math.log(n_points)), 3)
 
 
+def new_points(n_points: int, abs_max: float, settings: RefinementSettings) -> int:
+    """Points for a segment of ``n_points`` with error ``abs_max`` by ``settings.rule`` (see the
+    module docstring), capped at ``max_points``."""
+    grown = n_points + points_to_add(n_points, abs_max, settings.tolerance)
+    if settings.rule == "algebraic":
+        predicted = math.ceil(1.1 * n_points * math.sqrt(abs_max / settings.tolerance))
+        grown = min(max(predicted, grown), 2 * n_points)
+    return min(grown, settings.max_points)
+
+
 def refine_psm(mesh: Mesh, report: ErrorReport, settings: RefinementSettings) -> Mesh | None:
-    """One PSM step: ``N + P_k`` points, capped at ``max_points``; ``None`` if already there."""
+    """One PSM step: :func:`new_points` points; ``None`` if already at ``max_points``."""
     n = mesh.points[0]
     if n >= settings.max_points:
         return None
-    return Mesh.single(min(n + points_to_add(n, report.abs_max, settings.tolerance), settings.max_points))
+    return mesh.with_segments([new_points(n, report.abs_max, settings)], [1.0])
 
 
 def refine_psem(mesh: Mesh, report: ErrorReport, break_times: np.ndarray, settings: RefinementSettings) -> Mesh | None:
@@ -107,13 +170,13 @@ def refine_psem(mesh: Mesh, report: ErrorReport, break_times: np.ndarray, settin
             fractions += [durations[k] * share, durations[k] * (1.0 - share)]
             changed = True
         elif n < settings.max_points:
-            points.append(min(n + add, settings.max_points))
+            points.append(new_points(n, abs_max, settings))
             fractions.append(durations[k])
             changed = True
         else:
             points.append(n)
             fractions.append(durations[k])
-    return Mesh(points, fractions) if changed else None
+    return mesh.with_segments(points, fractions) if changed else None
 
 
 @dataclass(frozen=True)
@@ -133,6 +196,9 @@ class IterationRecord:
     compile_s: float
     solve_s: float
     total_s: float
+    path_excess: float
+    path_rows: int
+    check_rows: int
     solution: Solution = field(repr=False, compare=False)
 
     @property
@@ -153,7 +219,14 @@ class IterationRecord:
             "compile_s": self.compile_s,
             "solve_s": self.solve_s,
             "total_s": self.total_s,
+            "path_excess_dense": _finite_or_none(self.path_excess),
+            "path_rows": self.path_rows,
+            "check_rows": self.check_rows,
         }
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 @dataclass(frozen=True)
@@ -163,14 +236,18 @@ class Refinement:
     Attributes:
         solution: the last solution; error: its :class:`~jaxtraj.error.ErrorReport`.
         history: one :class:`IterationRecord` per solve.
-        stop_reason: ``"tolerance"`` (met), ``"max_iterations"``, ``"time_limit"`` or
-            ``"max_points"`` (no segment can be refined further).
-        success: the last solve converged and the tolerance is met.
+        check: the dense path-constraint check of the last solution.
+        stop_reason: ``"tolerance"`` (all three stop conditions met), ``"collision"`` (converged
+            within the error tolerance, but a path row is exceeded between the nodes and no
+            check row can fix it), ``"max_iterations"``, ``"time_limit"`` or ``"max_points"``
+            (no segment can be refined further).
+        success: the last solve converged, the tolerance is met and the dense check passed.
     """
 
     solution: Solution
     error: ErrorReport
     history: list[IterationRecord]
+    check: DenseCheck
     stop_reason: str
 
     @property
@@ -208,14 +285,19 @@ def refine(
         raise ValueError(f"PSM refines a single segment; the mesh has {mesh.n_segments}")
     start = time.perf_counter()
     history: list[IterationRecord] = []
+    required = RequiredRows.empty()
     stop_reason = "max_iterations"
     for it in range(settings.max_iterations):
         remaining = settings.time_limit_s - (time.perf_counter() - start)
         opts = dict(options or {})
         if math.isfinite(remaining):
             opts["max_wall_time"] = max(remaining, 1e-3)
-        solution = solve(problem, mesh, guess, opts)
+        guess = resolve_guess(problem, guess)
+        node_rows, checks = _path_rows(problem, mesh, guess, required, settings)
+        solution = solve(problem, mesh, guess, opts, node_rows=node_rows, checks=checks)
         report = discretisation_error(solution, settings.n_simpson)
+        check = dense_check(solution, settings.dense_per_interval, -NEAR * settings.path_tolerance)
+        clear = check.max_excess <= settings.path_tolerance
         record = IterationRecord(
             points=mesh.points,
             abs_error_max=report.abs_max,
@@ -228,21 +310,39 @@ def refine(
             compile_s=solution.timings.compile_s,
             solve_s=solution.timings.solve_s,
             total_s=solution.timings.total_s,
+            path_excess=check.max_excess,
+            path_rows=solution.nlp_size["path_rows"],
+            check_rows=solution.nlp_size["check_rows"],
             solution=solution,
         )
         history.append(record)
         if progress is not None:
             progress(it, record)
-        if solution.success and report.abs_max <= settings.tolerance:
+        converged = solution.success and report.abs_max <= settings.tolerance
+        if converged and clear:
             stop_reason = "tolerance"
             break
+        grown = required.add(check.times, check.rows) if settings.check_points else required
+        if converged and _row_count(problem, mesh, solution, grown, settings) == _row_count(
+            problem, mesh, solution, required, settings
+        ):
+            stop_reason = "collision"  # no row left to add on this mesh
+            break
+        required = grown
         if time.perf_counter() - start >= settings.time_limit_s:
             stop_reason = "time_limit"
             break
         if it == settings.max_iterations - 1:
             break
-        if report.abs_max <= settings.tolerance:
-            new_mesh = mesh  # within tolerance but the solve did not converge: resolve from here
+        failed_again = not solution.success and len(history) > 1 and not history[-2].success
+        if report.abs_max <= settings.tolerance and not (failed_again and history[-2].points == mesh.points):
+            # within tolerance: solve the same mesh again (with the new check rows, or once from
+            # the unconverged point), its segments where the solution put them
+            new_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
+        elif report.abs_max <= settings.tolerance:
+            # the same mesh failed twice: more points in every segment
+            grown = [min(n + MIN_ADDED, settings.max_points) for n in mesh.points]
+            new_mesh = None if list(mesh.points) == grown else mesh.with_segments(grown, np.diff(solution.break_times))
         elif method == "psm":
             new_mesh = refine_psm(mesh, report, settings)
         else:
@@ -251,4 +351,27 @@ def refine(
             stop_reason = "max_points"
             break
         mesh, guess = new_mesh, Guess.from_solution(solution)
-    return Refinement(solution, report, history, stop_reason)
+    if stop_reason != "tolerance" and solution.success and report.abs_max <= settings.tolerance and not clear:
+        stop_reason = "collision"
+    return Refinement(solution, report, history, check, stop_reason)
+
+
+def _row_count(problem: OCP, mesh: Mesh, solution: Solution, required: RequiredRows, settings) -> int:
+    """Path rows (node rows and check rows) of the next solve on ``mesh`` from ``solution``."""
+    same_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
+    node_rows, checks = _path_rows(problem, same_mesh, Guess.from_solution(solution), required, settings)
+    return int(node_rows.sum()) + len(checks)
+
+
+def _path_rows(problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, settings: RefinementSettings):
+    """The node-row mask and check points of the next solve: rows near the guess at each node
+    (``row_margin``) and every required place, mapped onto ``mesh`` with the guess's break times."""
+    if problem.n_path == 0:
+        return None, None
+    breaks = mesh.break_fractions() * guess.tf
+    if math.isinf(settings.row_margin):
+        mask = np.ones((mesh.n_nodes, problem.n_path), dtype=bool)
+    else:
+        states, controls = guess.sample(mesh.node_times(breaks))
+        mask = near_rows(problem, np.concatenate([states, controls], axis=1), settings.row_margin)
+    return required.place(mesh, breaks, mask)

@@ -75,11 +75,12 @@ class Solution:
         break_times: segment boundaries ``T_0 = 0, ..., T_S = t_f`` (s), shape ``(S + 1,)``.
         times: node times (s), shape ``(M,)``.
         states: node states, shape ``(M, n_x)``; controls: shape ``(M, n_u)``.
-        objective: criterion value; tf: final time (s).
+        objective: what IPOPT minimised, ``J + rho t_f``; :attr:`criterion` is ``J`` alone; tf: final time (s).
         status, message: IPOPT return code and text; success: ``status == 0``.
         iterations: IPOPT iterations.
         timings: :class:`Timings`; metrics: :class:`Metrics`.
-        nlp_size: ``variables``, ``constraints``, ``jacobian_nonzeros``, ``hessian_nonzeros``.
+        nlp_size: ``variables``, ``constraints``, ``jacobian_nonzeros``, ``hessian_nonzeros``,
+            ``path_rows`` (node path rows imposed), ``check_rows`` (path rows between nodes).
         multipliers: ``(constraint, lower, upper)`` duals of the scaled NLP (for warm starts).
         guess_label: the guess it started from.
     """
@@ -105,6 +106,11 @@ class Solution:
     def tf(self) -> float:
         return float(self.break_times[-1])
 
+    @property
+    def criterion(self) -> float:
+        """The integral criterion ``J`` (the objective without the time weight's ``rho t_f``)."""
+        return self.objective - self.problem.time_weight * self.tf
+
     def segment_nodes(self, k: int) -> slice:
         """Slice of the nodes of segment ``k`` in ``times``/``states``/``controls``."""
         off = int(self.mesh.offsets[k])
@@ -112,15 +118,13 @@ class Solution:
 
     def _piecewise(self, values: np.ndarray, t, derivative: bool = False) -> np.ndarray:
         """Evaluate each segment's interpolant of ``values`` (M, n) at ``t`` (K,), clamped to [0, t_f]."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.empty((t.size, values.shape[1]))
-        seg = np.clip(np.searchsorted(self.break_times, t, side="right") - 1, 0, self.mesh.n_segments - 1)
+        seg, tau = self.mesh.locate(t, self.break_times)
+        out = np.empty((tau.size, values.shape[1]))
         evaluate = chebyshev.interpolate_derivative if derivative else chebyshev.interpolate
         for k in np.unique(seg):
             sel = seg == k
             t0, t1 = self.break_times[k], self.break_times[k + 1]
-            tau = np.clip(2.0 * (t[sel] - t0) / (t1 - t0) - 1.0, -1.0, 1.0)
-            out[sel] = evaluate(values[self.segment_nodes(k)], tau) * (2.0 / (t1 - t0) if derivative else 1.0)
+            out[sel] = evaluate(values[self.segment_nodes(k)], tau[sel]) * (2.0 / (t1 - t0) if derivative else 1.0)
         return out
 
     def state(self, t) -> np.ndarray:
@@ -147,6 +151,7 @@ class Solution:
             "status": self.status,
             "message": self.message,
             "objective": self.objective,
+            "criterion": self.criterion,
             "tf": self.tf,
             "nlp_iterations": self.iterations,
             "points": list(self.mesh.points),

@@ -9,6 +9,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .checks import CheckPoints
 from .guess import Guess, resolve_guess
 from .ipopt import run_ipopt
 from .mesh import Mesh
@@ -33,9 +34,19 @@ def _patterns(problem: OCP) -> tuple[BlockPatterns, float]:
     return _PATTERNS[problem], time.perf_counter() - start
 
 
-def build_nlp(problem: OCP, mesh: Mesh, time_scale: float = 1.0) -> NLP:
-    """Transcribe ``problem`` on ``mesh`` (block patterns cached per problem)."""
-    return transcribe(problem, mesh, time_scale=time_scale, patterns=_patterns(problem)[0])
+def build_nlp(
+    problem: OCP,
+    mesh: Mesh,
+    time_scale: float = 1.0,
+    *,
+    node_rows: np.ndarray | None = None,
+    checks: CheckPoints | None = None,
+) -> NLP:
+    """Transcribe ``problem`` on ``mesh`` (block patterns cached per problem); ``node_rows`` and
+    ``checks`` select the path rows (see :func:`~jaxtraj.transcription.transcribe`)."""
+    return transcribe(
+        problem, mesh, time_scale=time_scale, patterns=_patterns(problem)[0], node_rows=node_rows, checks=checks
+    )
 
 
 def initial_point(nlp: NLP, guess: Guess) -> np.ndarray:
@@ -57,6 +68,9 @@ def solve(
     guess: Guess | str = "simple",
     options: Mapping[str, Any] | None = None,
     multipliers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    *,
+    node_rows: np.ndarray | None = None,
+    checks: CheckPoints | None = None,
 ) -> Solution:
     """Solve ``problem`` on a fixed ``mesh`` with IPOPT.
 
@@ -68,6 +82,8 @@ def solve(
         options: IPOPT options overriding :data:`jaxtraj.ipopt.DEFAULT_OPTIONS`;
             ``{"hessian_approximation": "limited-memory"}`` replaces the exact Hessian by L-BFGS.
         multipliers: duals of an earlier solve of an NLP of the same size (warm start).
+        node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
+        checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).
 
     Returns:
         A :class:`~jaxtraj.solution.Solution`. ``success`` is true only when IPOPT
@@ -79,7 +95,7 @@ def solve(
     guess = resolve_guess(problem, guess)
     # first use of a problem: pattern detection compiles the node kernels
     patterns, compile_s = _patterns(problem)
-    nlp = transcribe(problem, mesh, time_scale=guess.tf, patterns=patterns)
+    nlp = transcribe(problem, mesh, time_scale=guess.tf, patterns=patterns, node_rows=node_rows, checks=checks)
     z0 = initial_point(nlp, guess)
     exact_hessian = (options or {}).get("hessian_approximation", "exact") == "exact"
     compile_start = time.perf_counter()
@@ -107,6 +123,8 @@ def solve(
             "constraints": nlp.n_constraints,
             "jacobian_nonzeros": int(nlp.jacobian_rows.size),
             "hessian_nonzeros": int(nlp.hessian_rows.size),
+            "path_rows": nlp.n_path_rows,
+            "check_rows": nlp.n_check_rows,
         },
         multipliers=(result.constraint_multipliers, result.lower_multipliers, result.upper_multipliers),
         guess_label=guess.label,

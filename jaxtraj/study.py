@@ -24,6 +24,7 @@ import numpy as np
 
 from .pipeline import PlanResult, check_guess, plan_trajectory
 from .refine import RefinementSettings
+from .uav import DEFAULT_TIME_WEIGHT
 from .worlds import World, load_world
 
 __all__ = ["LEVEL_SPECS", "Config", "paper_grid", "parse_level", "run_config", "run_grid", "markdown_table", "write_csv", "COLUMNS"]
@@ -32,7 +33,7 @@ LEVEL_SPECS = ("simple", "position", "velocity", "orientation", "angular_rate", 
 
 COLUMNS = (
     "world", "init", "level", "constr", "method", "status", "iterations", "ipopt_iterations", "criterion", "abs_error",
-    "sum_violation", "obstacle_violation", "total_s", "min_clearance_dense", "compile_s", "solve_s",
+    "sum_violation", "obstacle_violation", "total_s", "min_clearance_dense", "check_rows", "compile_s", "solve_s",
     "points", "segments", "tf",
 )  # fmt: skip
 
@@ -90,7 +91,11 @@ def _base_row(config: Config, status: str, total_s: float) -> dict:
 
 
 def run_config(
-    config: Config, settings: RefinementSettings = RefinementSettings(), world: World | None = None
+    config: Config,
+    settings: RefinementSettings = RefinementSettings(),
+    world: World | None = None,
+    *,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> tuple[dict, PlanResult | None]:
     """Run one cell; returns its row with the :data:`COLUMNS` (floats NaN where there is no
     result) and the :class:`~jaxtraj.pipeline.PlanResult` (``None`` if the run raised)."""
@@ -98,7 +103,9 @@ def run_config(
     start = time.perf_counter()
     try:
         level, control = parse_level(config.level)
-        result = plan_trajectory(world, config.method, level, config.init, control, config.constraints, settings)
+        result = plan_trajectory(
+            world, config.method, level, config.init, control, config.constraints, settings, time_weight=time_weight
+        )
     except Exception as exc:  # a broken cell must show up in the table, not end the grid
         return _base_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
     m, sol = result.measures, result.solution
@@ -111,6 +118,7 @@ def run_config(
         "sum_violation": m["sum_violation"],
         "obstacle_violation": m["obstacle_violation"],
         "min_clearance_dense": m["min_clearance_dense"],
+        "check_rows": m["check_rows"],
         "compile_s": result.time["compile_s"],
         "solve_s": result.time["solve_s"],
         "points": "+".join(map(str, sol.mesh.points)),
@@ -121,7 +129,11 @@ def run_config(
 
 
 def run_grid(
-    configs: Iterable[Config], settings: RefinementSettings = RefinementSettings(), progress=None
+    configs: Iterable[Config],
+    settings: RefinementSettings = RefinementSettings(),
+    progress=None,
+    *,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> tuple[list[dict], list[PlanResult | None]]:
     """:func:`run_config` for each cell (worlds loaded once); ``progress(row)`` after each.
     Returns the rows and the results, in the order of ``configs``."""
@@ -130,7 +142,7 @@ def run_grid(
     for config in configs:
         if config.world not in worlds:
             worlds[config.world] = load_world(config.world)
-        row, result = run_config(config, settings, worlds[config.world])
+        row, result = run_config(config, settings, worlds[config.world], time_weight=time_weight)
         rows.append(row)
         results.append(result)
         if progress:

@@ -1,26 +1,43 @@
 """OCP + Mesh -> NLP: Chebyshev pseudospectral (element) transcription with sparse derivatives.
 
-Decision vector ``z = [w_0, ..., w_{M-1}, T_1, ..., T_S]`` where ``w_j = [x_j, u_j]`` are
-the state and control at the ``M`` distinct nodes of the mesh and ``T_k`` the break times
-(``T_0 = 0`` is not a variable, ``T_S = t_f``). Segment ``k`` spans ``[T_{k-1}, T_k]`` with
-duration ``h_k = T_k - T_{k-1}``; consecutive segments share their junction node, so state
-and control are continuous by construction and no linking rows are needed.
+Decision vector ``z = [w_0, ..., w_{M-1}, theta]`` where ``w_j = [x_j, u_j]`` are the state
+and control at the ``M`` distinct nodes of the mesh and ``theta`` the time variables. Segment
+``k`` spans ``[T_{k-1}, T_k]`` with duration ``h_k = T_k - T_{k-1}`` (``T_0 = 0``, ``T_S = t_f``).
+The break times are a linear map of ``theta``, ``T = B theta``:
+
+* fixed fractions (default, ``Mesh(free_breaks=False)``): ``theta = t_f`` and ``T_k = F_k t_f``
+  with ``F_k`` the mesh's cumulative segment fractions — as in GPOPS-II and dymos;
+* free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``.
+
+Where we differ from free break times, and why: with them the NLP lets a segment shrink to
+nothing. Measured on 4 x 15 PSEM from the position guess, the optimiser drives segments to
+0.01–0.04 s (of a 3–11 s flight), where ``2 / h_k`` scales the differentiation matrix by up to
+200 and IPOPT needs 150–1000 iterations (simple2 and random_columns, every time weight tried).
+With fixed fractions the segments are placed by the mesh refinement, which is what it is for.
+Consecutive segments share their junction node, so state and control are continuous by
+construction and no linking rows are needed.
 
 Constraints ``g(z)``, in this order:
 
 1. collocation defects, one block per collocation point ``p = (k, i)`` (junction nodes are
    collocated by both of their segments): ``sum_l D_k[i, l] x_{k,l} - h_k / 2 f(x_{k,i}, u_{k,i})``;
-2. path constraints ``h(x_j, u_j)`` at every node;
-3. for ``S > 1``, every segment keeps a share of the flight: ``h_k - min_fraction * T_S >= 0``
-   (linear rows; they keep the break times ordered and stop a segment from collapsing to
-   zero length, where its points would all sit at one instant).
+2. path constraints ``h_r(x_j, u_j)`` at the nodes, for the ``(j, r)`` of the row mask (all
+   by default; row-major order);
+3. check rows ``h_r(w_k(tau_c))`` between the nodes, on segment ``k``'s interpolant (see
+   :mod:`jaxtraj.checks`; none by default);
+4. for free break times and ``S > 1``, every segment keeps a share of the flight:
+   ``h_k - min_fraction * T_S >= 0`` (linear rows; they keep the break times ordered and stop a
+   segment from collapsing to zero length, where its points would all sit at one instant).
 
-Objective: ``sum_k h_k / 2 sum_i w^{CC}_{k,i} L(x_{k,i}, u_{k,i})`` (Clenshaw–Curtis weights).
+Objective: ``sum_k h_k / 2 sum_i w^{CC}_{k,i} L(x_{k,i}, u_{k,i}) + rho T_S`` (Clenshaw–Curtis
+weights; ``rho`` is the problem's ``time_weight``).
 
 Derivatives are exact (JAX, :mod:`jaxtraj.nodes`) and structurally sparse. The Jacobian
 pattern is the constant differentiation-matrix entries, per-point ``n_x x n_w`` dynamics
-blocks, the time columns and per-node path blocks; the Hessian of the Lagrangian is block
-diagonal per node (``n_w x n_w``) plus the rows of the break times. Only those nonzeros are
+blocks, the time columns, per-node path blocks and, per check row, the path block of every node
+of its segment; the Hessian of the Lagrangian is block diagonal per node (``n_w x n_w``) plus
+the rows of the break times plus, for segments with check rows, the node-to-node couplings of
+the path Hessian's entries. Only those nonzeros are
 handed to IPOPT; no dense Jacobian or Hessian of the whole NLP is formed.
 
 The NLP works in scaled variables ``z = s * z_hat`` with ``s`` powers of two (exact), so
@@ -41,6 +58,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import chebyshev
+from .checks import CheckPoints
 from .mesh import Mesh
 from .nodes import BlockPatterns, NodeModel, block_patterns, node_first, node_model, node_second, node_values
 from .ocp import OCP
@@ -60,7 +78,8 @@ class NLP:
         constraint_lower, constraint_upper: bounds of ``g``.
         jacobian_rows, jacobian_cols: Jacobian pattern (COO, unique entries).
         hessian_rows, hessian_cols: lower-triangular Hessian pattern (COO, unique entries).
-        n_defects, n_path_rows: sizes of the first two constraint blocks.
+        n_defects, n_path_rows, n_check_rows: sizes of the first three constraint blocks.
+        node_rows: the row mask ``(M, n_path)`` of the node path rows; checks: the check points.
     """
 
     problem: OCP
@@ -81,79 +100,114 @@ class NLP:
     hessian_cols: np.ndarray
     n_defects: int
     n_path_rows: int
+    n_check_rows: int
+    node_rows: np.ndarray
+    checks: CheckPoints
 
     @property
     def n_nodes(self) -> int:
         return self.mesh.n_nodes
 
     def _split(self, z_hat: np.ndarray):
-        """Node variables ``(M, n_w)``, break times ``(S,)`` and half durations per point ``(P,)``."""
+        """Node variables ``(M, n_w)``, time variables ``theta``, break times ``T_1..T_S`` ``(S,)`` and
+        half durations per point ``(P,)``."""
+        a = self.arrays
         nw = self.problem.n_states + self.problem.n_controls
         z = np.asarray(z_hat, dtype=float) * self.z_scale
         w = z[: self.n_nodes * nw].reshape(self.n_nodes, nw)
-        breaks = z[self.n_nodes * nw :]
-        durations = np.diff(breaks, prepend=0.0)
-        return w, breaks, durations, 0.5 * durations[self.arrays["point_segment"]]
+        theta = z[self.n_nodes * nw :]
+        durations = a["duration_map"] @ theta
+        return w, theta, a["break_map"] @ theta, 0.5 * durations[a["point_segment"]]
 
     # -- evaluation (scaled variables), NumPy in, NumPy out -------------------------------
     def objective_and_constraints(self, z_hat: np.ndarray) -> tuple[float, np.ndarray]:
         a = self.arrays
-        w, breaks, _, half_h = self._split(z_hat)
+        w, theta, breaks, half_h = self._split(z_hat)
         f, cost, path = node_values(self.model, w, self.problem.params)
         node = a["point_node"]
         defects = a["diff"] @ w[:, : self.problem.n_states] - half_h[:, None] * f[node]
-        objective = float(np.dot(half_h * a["quad_weight"], cost[node]))
-        return objective, np.concatenate([defects.ravel(), path.ravel(), a["ordering"] @ breaks])
+        objective = float(np.dot(half_h * a["quad_weight"], cost[node])) + self.problem.time_weight * breaks[-1]
+        rows = [defects.ravel(), path[self.node_rows]]
+        if self.n_check_rows:
+            check_path = node_values(self.model, a["check_interp"] @ w, self.problem.params)[2]
+            rows.append(check_path[np.arange(self.n_check_rows), self.checks.row])
+        return objective, np.concatenate(rows + [a["ordering"] @ theta])
 
     def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, pat = self.arrays, self.patterns
-        w, breaks, _, half_h = self._split(z_hat)
+        w, _, _, half_h = self._split(z_hat)
         f, jf, cost, grad_cost, jh = node_first(self.model, w, self.problem.params)
         seg, node, qw = a["point_segment"], a["point_node"], a["quad_weight"]
         grad_w = (a["collect"] @ (half_h * qw))[:, None] * grad_cost
-        d_duration = np.bincount(seg, 0.5 * qw * cost[node], minlength=breaks.size)
-        grad = np.concatenate([grad_w.ravel(), d_duration - np.append(d_duration[1:], 0.0)]) * self.z_scale
+        d_duration = np.bincount(seg, 0.5 * qw * cost[node], minlength=self.mesh.n_segments)
+        d_theta = a["duration_map"].T @ d_duration + self.problem.time_weight * a["break_map"][-1]
+        grad = np.concatenate([grad_w.ravel(), d_theta]) * self.z_scale
         dyn = -half_h[:, None] * jf[node][:, pat.dyn_rows, pat.dyn_cols] + a["diff_diag"][:, None] * a["diagonal"]
         f_points = f[node]
         values = np.concatenate(
             [
                 a["diff_offdiag_values"],
                 dyn.ravel(),
-                (-0.5 * f_points).ravel(),
-                (0.5 * f_points[a["later_points"]]).ravel(),
-                jh[:, pat.path_rows, pat.path_cols].ravel(),
+                (-0.5 * a["time_entry_coef"][:, None] * f_points[a["time_entry_point"]]).ravel(),
+                jh[a["path_entry_node"], a["path_entry_row"], a["path_entry_col"]],
+                self._check_jacobian(w),
                 a["ordering_values"],
             ]
         )
         return grad, values * a["jac_scale"]
+
+    def _check_jacobian(self, w: np.ndarray) -> np.ndarray:
+        """Jacobian values of the check rows: ``l_j(tau_c) dh_r/dw (w(tau_c))`` per entry."""
+        a = self.arrays
+        if not self.n_check_rows:
+            return np.zeros(0)
+        jh = node_first(self.model, a["check_interp"] @ w, self.problem.params)[4]
+        entry = a["check_entry"]
+        return a["check_entry_weight"] * jh[entry, self.checks.row[entry], a["check_entry_col"]]
 
     def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
         a, pat = self.arrays, self.patterns
         nx = self.problem.n_states
         w, _, _, half_h = self._split(z_hat)
         lam = np.asarray(multipliers)[: self.n_defects].reshape(-1, nx)
-        mu = np.asarray(multipliers)[self.n_defects : self.n_defects + self.n_path_rows].reshape(self.n_nodes, -1)
+        mu = np.zeros(self.node_rows.shape)
+        mu[self.node_rows] = np.asarray(multipliers)[self.n_defects : self.n_defects + self.n_path_rows]
         node, qw = a["point_node"], a["quad_weight"]
         cost_weight = objective_factor * (a["collect"] @ (half_h * qw))
         dyn_weight = a["collect"] @ (-half_h[:, None] * lam)
         hess, jf, grad_cost = node_second(self.model, w, cost_weight, dyn_weight, mu, self.problem.params)
-        # d^2 / (d h_k d w_j) of h_k/2 (sigma q L - lam . f): to T_k (+) and T_{k-1} (-)
+        # d^2 / (d h_k d w_j) of h_k/2 (sigma q L - lam . f), times d h_k / d theta
         coupling = 0.5 * (objective_factor * qw[:, None] * grad_cost[node] - np.einsum("pc,pcw->pw", lam, jf[node]))
         coupling = coupling[:, pat.time_cols]
-        cross_values = np.concatenate([coupling.ravel(), -coupling[a["later_points"]].ravel()])
-        cross = np.bincount(a["cross_target"], weights=cross_values, minlength=a["n_cross"])
-        return np.concatenate([hess[:, pat.hess_rows, pat.hess_cols].ravel(), cross]) * a["hess_scale"]
+        raw = [
+            hess[:, pat.hess_rows, pat.hess_cols].ravel(),
+            (a["time_entry_coef"][:, None] * coupling[a["time_entry_point"]]).ravel(),
+        ]
+        if self.n_check_rows:
+            start = self.n_defects + self.n_path_rows
+            nu = np.asarray(multipliers)[start : start + self.n_check_rows]
+            weights = np.zeros((self.n_check_rows, self.problem.n_path))
+            weights[np.arange(self.n_check_rows), self.checks.row] = nu
+            zeros = np.zeros(self.n_check_rows)
+            check_hess = node_second(
+                self.model, a["check_interp"] @ w, zeros, np.zeros((self.n_check_rows, nx)), weights, self.problem.params
+            )[0]
+            entry = a["check_hess_entry"]
+            raw.append(a["check_hess_weight"] * check_hess[entry, a["check_hess_a"], a["check_hess_b"]])
+        values = np.bincount(a["hess_target"], weights=np.concatenate(raw), minlength=self.hessian_rows.size)
+        return values * a["hess_scale"]
 
     # -- conversion -----------------------------------------------------------------------
     def pack(self, states: np.ndarray, controls: np.ndarray, break_times: np.ndarray) -> np.ndarray:
-        """Scaled decision vector from node states ``(M, n_x)``, controls ``(M, n_u)`` and ``T_1..T_S``."""
+        """Scaled decision vector from node states ``(M, n_x)``, controls ``(M, n_u)`` and ``T_1..T_S``
+        (with fixed fractions only ``T_S = t_f`` is used)."""
         w = np.concatenate([np.asarray(states, float), np.asarray(controls, float)], axis=1)
-        z = np.concatenate([w.ravel(), np.asarray(break_times, float)])
+        z = np.concatenate([w.ravel(), np.asarray(break_times, float)[self.arrays["theta_breaks"]]])
         return z / self.z_scale
 
     def unpack(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Node states ``(M, n_x)``, controls ``(M, n_u)`` and break times ``(S + 1,)`` (with ``T_0 = 0``)."""
-        w, breaks, _, _ = self._split(z_hat)
+        w, _, breaks, _ = self._split(z_hat)
         nx = self.problem.n_states
         return w[:, :nx].copy(), w[:, nx:].copy(), np.concatenate([[0.0], breaks])
 
@@ -176,6 +230,8 @@ def transcribe(
     time_scale: float = 1.0,
     patterns: BlockPatterns | None = None,
     min_fraction: float = 1e-4,
+    node_rows: np.ndarray | None = None,
+    checks: CheckPoints | None = None,
 ) -> NLP:
     """Build the NLP of ``problem`` on ``mesh``: structure arrays, sparsity patterns, bounds.
 
@@ -185,9 +241,18 @@ def transcribe(
         time_scale: typical final time (s), rounded to a power of two to scale the break times.
         patterns: per-node block patterns (detected with :func:`~jaxtraj.nodes.block_patterns` when ``None``).
         min_fraction: smallest share of ``t_f`` a segment may take (multi-segment meshes).
+        node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
+        checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).
     """
     if not 0.0 <= min_fraction * mesh.n_segments < 1.0:
         raise ValueError(f"min_fraction must be in [0, 1/S) for S = {mesh.n_segments} segments, got {min_fraction}")
+    if node_rows is None:
+        node_rows = np.ones((mesh.n_nodes, problem.n_path), dtype=bool)
+    node_rows = np.asarray(node_rows, dtype=bool)
+    if node_rows.shape != (mesh.n_nodes, problem.n_path):
+        raise ValueError(f"node_rows must have shape ({mesh.n_nodes}, {problem.n_path}), got {node_rows.shape}")
+    checks = CheckPoints.empty() if checks is None else checks
+    checks.validate(mesh, problem.n_path)
     nx, nu = problem.n_states, problem.n_controls
     nw = nx + nu
     patterns = block_patterns(problem) if patterns is None else patterns
@@ -217,28 +282,55 @@ def transcribe(
             jac_c.append(((off + others)[None, :] * nw + np.arange(nx)[:, None]).ravel())
             jac_v.append(np.tile(d[i, others], nx))
         p += n
-    later_points = np.flatnonzero(point_segment >= 1)
-    break_col = n_nodes * nw  # column of T_1
+    # time variables theta: T_1..T_S = break_map @ theta, durations = duration_map @ theta
+    if mesh.free_breaks:
+        break_map = np.eye(n_seg)
+    else:
+        break_map = mesh.break_fractions()[1:, None]
+    break_map[-1] = break_map[-1] / break_map[-1, -1]  # T_S = t_f exactly
+    duration_map = break_map - np.vstack([np.zeros((1, break_map.shape[1])), break_map[:-1]])
+    n_theta = break_map.shape[1]
+    theta_breaks = np.arange(n_seg) if mesh.free_breaks else np.array([n_seg - 1])
+    # every (collocation point, time variable) that its duration depends on
+    time_entry_point, time_entry_var = np.nonzero(duration_map[point_segment])
+    time_entry_coef = duration_map[point_segment[time_entry_point], time_entry_var]
+    break_col = n_nodes * nw  # column of theta_0
 
     # ---- Jacobian pattern, in the order of ``NLP.gradient_and_jacobian`` -----------------
     rows = [np.concatenate(jac_r)]
     cols = [np.concatenate(jac_c)]
     rows.append((np.arange(n_points)[:, None] * nx + patterns.dyn_rows[None, :]).ravel())
     cols.append((point_node[:, None] * nw + patterns.dyn_cols[None, :]).ravel())
-    rows.append((np.arange(n_points)[:, None] * nx + np.arange(nx)[None, :]).ravel())
-    cols.append(np.repeat(break_col + point_segment, nx))
-    rows.append((later_points[:, None] * nx + np.arange(nx)[None, :]).ravel())
-    cols.append(np.repeat(break_col + point_segment[later_points] - 1, nx))
+    rows.append((time_entry_point[:, None] * nx + np.arange(nx)[None, :]).ravel())
+    cols.append(np.repeat(break_col + time_entry_var, nx))
     n_defects = n_points * nx
-    n_path_rows = n_nodes * problem.n_path
-    rows.append((n_defects + np.arange(n_nodes)[:, None] * problem.n_path + patterns.path_rows[None, :]).ravel())
-    cols.append((np.arange(n_nodes)[:, None] * nw + patterns.path_cols[None, :]).ravel())
-    ordering = np.zeros((0, n_seg))
-    if n_seg > 1:
-        ordering = np.eye(n_seg) - np.eye(n_seg, k=-1)
-        ordering[:, -1] -= min_fraction
+    n_path_rows = int(node_rows.sum())
+    row_index = (np.cumsum(node_rows.ravel()) - 1).reshape(node_rows.shape)  # row of (node, r) in the block
+    path_entry_node, entry = np.nonzero(node_rows[:, patterns.path_rows])
+    path_entry_row, path_entry_col = patterns.path_rows[entry], patterns.path_cols[entry]
+    rows.append(n_defects + row_index[path_entry_node, path_entry_row])
+    cols.append(path_entry_node * nw + path_entry_col)
+    # check rows: every node of the check's segment, times the path pattern of its row
+    n_check = len(checks)
+    check_interp = checks.interpolation(mesh)
+    check_entry, check_node, check_col = [], [], []
+    for c in range(n_check):
+        k = checks.segment[c]
+        nodes = offsets[k] + np.arange(mesh.points[k])
+        wcols = patterns.path_cols[patterns.path_rows == checks.row[c]]
+        check_entry.append(np.full(nodes.size * wcols.size, c))
+        check_node.append(np.repeat(nodes, wcols.size))
+        check_col.append(np.tile(wcols, nodes.size))
+    cat = lambda parts, dtype=np.int64: np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)  # noqa: E731
+    check_entry, check_node, check_col = cat(check_entry), cat(check_node), cat(check_col)
+    rows.append(n_defects + n_path_rows + check_entry)
+    cols.append(check_node * nw + check_col)
+    check_entry_weight = check_interp[check_entry, check_node]
+    ordering = np.zeros((0, n_theta))
+    if mesh.free_breaks and n_seg > 1:
+        ordering = duration_map - min_fraction * break_map[-1][None, :]
     order_r, order_c = np.nonzero(ordering)
-    rows.append(n_defects + n_path_rows + order_r)
+    rows.append(n_defects + n_path_rows + n_check + order_r)
     cols.append(break_col + order_c)
     jacobian_rows = np.concatenate(rows).astype(np.int64)
     jacobian_cols = np.concatenate(cols).astype(np.int64)
@@ -247,21 +339,35 @@ def transcribe(
     h_rows = (np.arange(n_nodes)[:, None] * nw + patterns.hess_rows[None, :]).ravel()
     h_cols = (np.arange(n_nodes)[:, None] * nw + patterns.hess_cols[None, :]).ravel()
     tc = patterns.time_cols
-    cross_r = np.concatenate(
-        [np.repeat(break_col + point_segment, tc.size), np.repeat(break_col + point_segment[later_points] - 1, tc.size)]
-    )
-    cross_c = np.concatenate(
-        [(point_node[:, None] * nw + tc[None, :]).ravel(), (point_node[later_points][:, None] * nw + tc[None, :]).ravel()]
-    )
-    n_cols_total = n_nodes * nw + n_seg
-    cross_keys, cross_target = np.unique(cross_r * n_cols_total + cross_c, return_inverse=True)
-    hessian_rows = np.concatenate([h_rows, cross_keys // n_cols_total]).astype(np.int64)
-    hessian_cols = np.concatenate([h_cols, cross_keys % n_cols_total]).astype(np.int64)
+    cross_r = np.repeat(break_col + time_entry_var, tc.size)
+    cross_c = (point_node[time_entry_point][:, None] * nw + tc[None, :]).ravel()
+    # check rows: l_j l_k H_r between every pair of nodes (j, k) of the check's segment
+    hc_entry, hc_row, hc_col, hc_a, hc_b = [], [], [], [], []
+    pa, pb = patterns.path_hess_rows, patterns.path_hess_cols
+    for c in range(n_check):
+        k = checks.segment[c]
+        nodes = offsets[k] + np.arange(mesh.points[k])
+        nj, nl = (g.ravel() for g in np.meshgrid(nodes, nodes, indexing="ij"))
+        r = (nj[:, None] * nw + pa[None, :]).ravel()
+        q = (nl[:, None] * nw + pb[None, :]).ravel()
+        lower_triangle = r >= q
+        hc_entry.append(np.full(int(lower_triangle.sum()), c))
+        hc_row.append(r[lower_triangle])
+        hc_col.append(q[lower_triangle])
+        hc_a.append(np.tile(pa, nj.size)[lower_triangle])
+        hc_b.append(np.tile(pb, nj.size)[lower_triangle])
+    hc_entry, hc_row, hc_col, hc_a, hc_b = (cat(v) for v in (hc_entry, hc_row, hc_col, hc_a, hc_b))
+    check_hess_weight = check_interp[hc_entry, hc_row // nw] * check_interp[hc_entry, hc_col // nw]
+    n_cols_total = n_nodes * nw + n_theta
+    raw_rows = np.concatenate([h_rows, cross_r, hc_row]).astype(np.int64)
+    raw_cols = np.concatenate([h_cols, cross_c, hc_col]).astype(np.int64)
+    hess_keys, hess_target = np.unique(raw_rows * n_cols_total + raw_cols, return_inverse=True)
+    hessian_rows, hessian_cols = hess_keys // n_cols_total, hess_keys % n_cols_total
 
     # ---- scaling and bounds ------------------------------------------------------------
     w_scale = np.concatenate([problem.state_scale, problem.control_scale])
     t_scale = 2.0 ** np.round(np.log2(max(time_scale, 1e-12)))
-    z_scale = np.concatenate([np.tile(w_scale, n_nodes), np.full(n_seg, t_scale)])
+    z_scale = np.concatenate([np.tile(w_scale, n_nodes), np.full(n_theta, t_scale)])
     lower_w = np.tile(np.concatenate([problem.state_lower, problem.control_lower]), (n_nodes, 1))
     upper_w = np.tile(np.concatenate([problem.state_upper, problem.control_upper]), (n_nodes, 1))
     for node_idx, xs, us in ((0, problem.initial_state, problem.initial_control), (-1, problem.final_state, problem.final_control)):
@@ -270,15 +376,18 @@ def transcribe(
         lower_w[node_idx, mask] = fixed[mask]
         upper_w[node_idx, mask] = fixed[mask]
     tf_min, tf_max = problem.tf_bounds
-    lower_t = np.zeros(n_seg)
-    upper_t = np.full(n_seg, tf_max)
-    lower_t[-1] = tf_min
+    lower_t = np.zeros(n_theta)
+    upper_t = np.full(n_theta, tf_max)
+    lower_t[-1] = tf_min  # theta's last entry is T_S = t_f
     lower = np.concatenate([lower_w.ravel(), lower_t]) / z_scale
     upper = np.concatenate([upper_w.ravel(), upper_t]) / z_scale
     n_order = ordering.shape[0]
-    constraint_lower = np.concatenate([np.zeros(n_defects), np.tile(problem.path_lower, n_nodes), np.zeros(n_order)])
+    node_row_of = np.nonzero(node_rows)[1]
+    constraint_lower = np.concatenate(
+        [np.zeros(n_defects), problem.path_lower[node_row_of], problem.path_lower[checks.row], np.zeros(n_order)]
+    )
     constraint_upper = np.concatenate(
-        [np.zeros(n_defects), np.tile(problem.path_upper, n_nodes), np.full(n_order, np.inf)]
+        [np.zeros(n_defects), problem.path_upper[node_row_of], problem.path_upper[checks.row], np.full(n_order, np.inf)]
     )
     collect = sp.csr_matrix((np.ones(n_points), (point_node, np.arange(n_points))), shape=(n_nodes, n_points))
     arrays = {
@@ -290,11 +399,26 @@ def transcribe(
         "diagonal": (patterns.dyn_rows == patterns.dyn_cols).astype(float),
         "collect": collect,  # sums per-point values into their nodes
         "diff_offdiag_values": np.concatenate(jac_v),
-        "later_points": later_points,
+        "break_map": break_map,
+        "duration_map": duration_map,
+        "theta_breaks": theta_breaks,
+        "time_entry_point": time_entry_point,
+        "time_entry_var": time_entry_var,
+        "time_entry_coef": time_entry_coef,
         "ordering": ordering,
         "ordering_values": ordering[order_r, order_c],
-        "cross_target": cross_target.ravel(),
-        "n_cross": int(cross_keys.size),
+        "path_entry_node": path_entry_node,
+        "path_entry_row": path_entry_row,
+        "path_entry_col": path_entry_col,
+        "check_interp": check_interp,
+        "check_entry": check_entry,
+        "check_entry_col": check_col,
+        "check_entry_weight": check_entry_weight,
+        "check_hess_entry": hc_entry,
+        "check_hess_a": hc_a,
+        "check_hess_b": hc_b,
+        "check_hess_weight": check_hess_weight,
+        "hess_target": hess_target.ravel(),
         "jac_scale": z_scale[jacobian_cols],
         "hess_scale": z_scale[hessian_rows] * z_scale[hessian_cols],
     }
@@ -317,4 +441,7 @@ def transcribe(
         hessian_cols=hessian_cols,
         n_defects=n_defects,
         n_path_rows=n_path_rows,
+        n_check_rows=n_check,
+        node_rows=node_rows,
+        checks=checks,
     )

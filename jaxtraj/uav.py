@@ -26,20 +26,36 @@ Where we differ from the paper's literal NLP, and why:
   ``q_w >= 0`` (the hemisphere of ``q_f``).
 * **Obstacles** are the unique obstacle cells of the world (the files of ``orchard`` and
   ``forest`` repeat cells; repeated rows would make the constraint Jacobian rank deficient).
-  2D worlds: columns, ``(x - x_o)^2 + (y - y_o)^2 >= (r_obs + r_safe)^2``; 3D worlds: spheres.
+  2D worlds: columns, ``(x - x_o)^2 + (y - y_o)^2 >= R^2`` with ``R = r_obs + r_safe``; 3D
+  worlds: spheres. Each row is divided by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`,
+  1 mm): the feasible set is the paper's, and the row reads in metres near the keep-out
+  boundary — exactly so at the tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is
+  ``d = R - c``. So the refinement loop's default path tolerance of 1e-3 (constraint units)
+  means "clearance >= -1 mm" (:mod:`jaxtraj.refine`).
+* **Time weight.** The criterion vanishes while the vehicle hovers at the goal, so ``t_f``
+  is a flat direction of the paper's NLP: any hover appended to the manoeuvre is optimal, and
+  PSEM stretches its last segment into one, leaving few nodes on the flight itself. The
+  objective is ``J + rho t_f`` with ``rho`` = :data:`DEFAULT_TIME_WEIGHT`; the reported
+  ``criterion`` is ``J`` alone. ``time_weight=0`` is the paper's problem exactly.
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+from scipy.spatial import cKDTree
 
 from . import quadrotor
 from .ocp import OCP
 from .quadrotor import CRAZYFLIE, Crazyflie
 from .worlds import World
 
-__all__ = ["uav_problem", "clearance", "quaternion_norm_error"]
+__all__ = ["uav_problem", "clearance", "quaternion_norm_error", "DEFAULT_TIME_WEIGHT", "CLEARANCE_TOLERANCE"]
+
+#: ``rho`` of the objective ``J + rho t_f`` (criterion units per second); see the module docstring
+DEFAULT_TIME_WEIGHT = 0.05
+#: clearance (m) that the obstacle rows' scaling maps onto a path excess of exactly 1e-3
+CLEARANCE_TOLERANCE = 1e-3
 
 
 def _running_cost(x, u, p):
@@ -53,7 +69,8 @@ def _running_cost(x, u, p):
 def _obstacle_constraints(x, u, p):
     centres = p["obstacle_centres"]
     d = x[None, : centres.shape[1]] - centres
-    return jnp.sum(d * d, axis=1) - p["keep_out_radius"] ** 2
+    radius = p["keep_out_radius"]
+    return (jnp.sum(d * d, axis=1) - radius**2) / (2.0 * radius - p["clearance_tolerance"])
 
 
 def _obstacle_and_norm_constraints(x, u, p):
@@ -66,12 +83,20 @@ def _norm_constraint(x, u, p):
     return jnp.array([jnp.dot(q, q) - 1.0])
 
 
-def uav_problem(world: World, model: Crazyflie = CRAZYFLIE, literal_quaternion_norm: bool = False) -> OCP:
+def uav_problem(
+    world: World,
+    model: Crazyflie = CRAZYFLIE,
+    literal_quaternion_norm: bool = False,
+    *,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
+) -> OCP:
     """The paper's OCP for ``world``: hover to hover, free ``t_f`` in ``[0, model.tf_max]``.
 
     Args:
         world: the scenario (start, goal, obstacles, position bounds).
         model: quadrotor parameters and weights.
+        time_weight: ``rho`` of the objective ``J + rho t_f`` (see the module docstring);
+            0 is the paper's problem.
         literal_quaternion_norm: build the paper's literal NLP instead (``|q| = 1`` at every
             node and the bounds ``q_w <= 1``, ``|q_i| <= 1``); it is infeasible for any
             flight that needs to tilt (see the module docstring).
@@ -86,6 +111,7 @@ def uav_problem(world: World, model: Crazyflie = CRAZYFLIE, literal_quaternion_n
         "R": jnp.asarray(model.R),
         "obstacle_centres": jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension),
         "keep_out_radius": jnp.asarray(world.keep_out_radius),
+        "clearance_tolerance": jnp.asarray(CLEARANCE_TOLERANCE),
     }
     vmax = model.velocity_max
     q_upper = 1.0 if literal_quaternion_norm else np.inf
@@ -121,6 +147,7 @@ def uav_problem(world: World, model: Crazyflie = CRAZYFLIE, literal_quaternion_n
         path_lower=path_lower,
         path_upper=path_upper,
         tf_bounds=(0.0, model.tf_max),
+        time_weight=time_weight,
         state_names=quadrotor.STATE_NAMES,
         control_names=quadrotor.CONTROL_NAMES,
     )
@@ -133,8 +160,8 @@ def clearance(world: World, positions) -> np.ndarray:
     p = np.atleast_2d(np.asarray(positions, dtype=float))[:, : world.dimension]
     if len(world.obstacle_centres) == 0:
         return np.full(len(p), np.inf)
-    d = np.linalg.norm(p[:, None, :] - world.obstacle_centres[None, :, :], axis=2)
-    return d.min(axis=1) - world.keep_out_radius
+    distance, _ = cKDTree(world.obstacle_centres).query(p)
+    return distance - world.keep_out_radius
 
 
 def quaternion_norm_error(states) -> float:

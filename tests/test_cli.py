@@ -16,16 +16,17 @@ FIELDS = [
 def test_solve_writes_json_and_plot(tmp_path, capsys):
     out, png = tmp_path / "r.json", tmp_path / "r.png"
     rc = main(["solve", "--world", "simple2", "--points", "15", "--guess", "position", "--json", str(out), "--plot", str(png), "--no-cache"])
-    assert rc == 0
     report = json.loads(out.read_text())
     assert all(k in report for k in FIELDS)
-    assert report["success"] is True and report["status"] == 0 and report["method"] == "psm"
+    # IPOPT converges, but 15 nodes leave the trajectory cutting a corner between them: not a success
+    assert report["status"] == 0 and report["method"] == "psm"
+    assert report["min_clearance_dense"] < -1e-3 and report["success"] is False and rc == 1
     assert report["points"] == [15] and report["segments"] == 1
     assert set(report["time"]) == {"compile_s", "solve_s", "total_s"}
     assert len(report["trajectory"]["t"]) == 15 and len(report["trajectory"]["x"][0]) == 13
     assert report["variables"] == 15 * 17 + 1
     assert png.stat().st_size > 10_000
-    assert "converged" in capsys.readouterr().out
+    assert "FAILED (collision between nodes)" in capsys.readouterr().out
 
 
 def test_failed_solve_exits_1_and_says_so(tmp_path):

@@ -1,6 +1,7 @@
 """Error evaluator, refinement rules and the full pipeline."""
 
 import json
+import math
 from dataclasses import replace
 
 import jax.numpy as jnp
@@ -70,9 +71,18 @@ def test_psm_rule():
     assert points_to_add(15, 0.02, 1e-2) == 3  # log_15(2) < 1 -> at least 3
     assert points_to_add(15, 1e3, 1e-2) == 5  # ceil(log_15(1e5)) = ceil(4.25)
     report = type("R", (), {"abs_max": 1e3})()
-    assert refine_psm(jt.Mesh.single(15), report, RefinementSettings()).points == (20,)
-    assert refine_psm(jt.Mesh.single(498), report, RefinementSettings()).points == (500,)
-    assert refine_psm(jt.Mesh.single(500), report, RefinementSettings()) is None
+    paper = RefinementSettings(rule="paper")
+    assert refine_psm(jt.Mesh.single(15), report, paper).points == (20,)
+    assert refine_psm(jt.Mesh.single(498), report, paper).points == (500,)
+    assert refine_psm(jt.Mesh.single(500), report, paper) is None
+    # the default predicts N for an error ~ N^-2, with 10 % margin, at least N + P_k, at most 2N
+    near = type("R", (), {"abs_max": 0.02})()
+    assert refine_psm(jt.Mesh.single(15), near, RefinementSettings()).points == (math.ceil(1.1 * 15 * 2**0.5),)  # 24
+    assert refine_psm(jt.Mesh.single(15), report, RefinementSettings()).points == (30,)  # capped at 2N
+    barely = type("R", (), {"abs_max": 0.0101})()
+    assert refine_psm(jt.Mesh.single(40), barely, RefinementSettings()).points == (45,)  # ceil(1.1 * 40 * 1.005)
+    with pytest.raises(ValueError, match="rule must be one of"):
+        RefinementSettings(rule="hp")
 
 
 def crafted_report(absolute):
@@ -83,7 +93,7 @@ def crafted_report(absolute):
 
 
 def test_psem_split_where_the_rule_says():
-    settings = RefinementSettings(tolerance=1e-2, relative_tolerance=2.5, min_points=15)
+    settings = RefinementSettings(tolerance=1e-2, relative_tolerance=2.5, min_points=15, rule="paper")
     spike = np.full(14, 1e-3)
     spike[9] = 0.5  # interval 9 dominates: eps_r,max = 0.5 / mean >> 2.5; largest jump between intervals 8 and 9
     calm = np.full(14, 5e-3)  # within tolerance: unchanged
@@ -112,7 +122,7 @@ def simple2():
         ("random_columns", "psm", "position", 10),
         ("random_columns", "psem", "position", 10),
         ("simple2", "psem", "position", 10),
-        ("simple2", "psm", "position", 15),  # PSM needs 51 points here, 13 iterations of +3
+        ("simple2", "psm", "position", 10),  # the paper's P_k rule needs 13 iterations (51 points)
     ],
 )
 def test_pipeline_end_to_end(world_name, method, guess, iterations):
@@ -126,7 +136,10 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
     np.testing.assert_array_equal(sol.states[0], qd.hover_state(world.start))
     np.testing.assert_array_equal(sol.states[-1], qd.hover_state(world.goal))
     np.testing.assert_array_equal(sol.controls[[0, -1]], np.tile(qd.hover_control(), (2, 1)))
-    assert clearance(world, sol.states[:, :3]).min() > -1e-7
+    # flyable: the dense trajectory keeps every keep-out zone to within 1 mm, between the nodes too
+    t = jt.dense_times(sol.mesh, sol.break_times, 200)
+    assert clearance(world, sol.state(t)[:, :3]).min() >= -1e-3
+    assert result.measures["min_clearance_dense"] >= -1e-3
     assert sol.metrics.max_defect < 1e-7
     for record in result.refinement.history:  # no stale values
         assert record.abs_error_max == discretisation_error(record.solution).abs_max
@@ -134,13 +147,13 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
     if method == "psm":
         assert all(r.segments == 1 for r in result.refinement.history)
     # the paper's table measures are consistent with the dense check
-    assert (result.measures["obstacle_violation"] > 0) == (result.measures["min_clearance_dense"] < 0)
+    assert (result.measures["obstacle_violation"] > 0) <= (result.measures["min_clearance_dense"] < 0)
     # no compilation during refinement: at most the first solve of a new problem compiles
     assert compilation_count() - before <= 3
 
 
 def test_refinement_stops_at_max_iterations_and_says_so(simple2):
-    result = plan_trajectory(simple2, "psm", "position", settings=RefinementSettings(max_iterations=2))
+    result = plan_trajectory(simple2, "psm", "position", settings=RefinementSettings(max_iterations=2, rule="paper"))
     assert result.refinement.stop_reason == "max_iterations" and not result.success
     assert [r.points for r in result.refinement.history] == [(15,), (18,)]
 

@@ -42,7 +42,7 @@ def test_free_final_time_double_integrator(mesh):
     # boundary conditions hold exactly (fixed variables)
     np.testing.assert_array_equal(sol.states[0], [0.0, 0.0])
     np.testing.assert_array_equal(sol.states[-1], [1.0, 0.0])
-    assert sol.metrics.max_defect < 1e-9
+    assert sol.metrics.max_defect < 1e-8  # IPOPT's tol
     assert np.all(np.diff(sol.break_times) > 0)
 
 

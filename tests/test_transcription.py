@@ -1,24 +1,46 @@
 """Sparse derivatives of the NLP against finite differences and against dense JAX derivatives."""
 
+from dataclasses import replace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jaxtraj import Mesh, chebyshev, load_world, uav_problem
+from jaxtraj.checks import CheckPoints
 from jaxtraj.solver import build_nlp
 
-MESHES = [Mesh.single(6), Mesh((5, 4, 6), (0.2, 0.5, 0.3))]
+MESHES = {
+    "psm": Mesh.single(6),
+    "psem": Mesh((5, 4, 6), (0.2, 0.5, 0.3)),
+    "psem-free": Mesh((5, 4, 6), (0.2, 0.5, 0.3), free_breaks=True),
+}
+VARIANTS = ["psm", "psem", "psem-free", "psm+checks", "psem+checks", "psem-free+checks"]
 
 
 @pytest.fixture(scope="module")
 def problem():
-    return uav_problem(load_world("simple2"))
+    return uav_problem(load_world("simple2"), time_weight=0.0)
+
+
+def make_nlp(problem, variant, rng):
+    """The NLP of a test variant: plain, or with a time weight, a random node-row mask and check
+    points between the nodes (two per segment, one of them on every path row)."""
+    mesh = MESHES[variant.removesuffix("+checks")]
+    if not variant.endswith("+checks"):
+        return build_nlp(problem, mesh, time_scale=3.0)
+    problem = replace(problem, time_weight=0.37)
+    node_rows = rng.random((mesh.n_nodes, problem.n_path)) < 0.5
+    segment = np.repeat(np.arange(mesh.n_segments), 2)
+    tau = rng.uniform(-0.95, 0.95, segment.size)
+    row = rng.integers(0, problem.n_path, segment.size)
+    return build_nlp(problem, mesh, time_scale=3.0, node_rows=node_rows, checks=CheckPoints(segment, tau, row))
 
 
 def random_point(nlp, rng):
     z = rng.standard_normal(nlp.n_variables)
-    s = nlp.mesh.n_segments
+    s = nlp.mesh.n_segments if nlp.mesh.free_breaks else 1
     z[-s:] = np.cumsum(rng.uniform(0.5, 1.5, s)) / nlp.z_scale[-s:]  # positive, ordered break times
     return z
 
@@ -38,9 +60,9 @@ def central_difference(fun, z, eps=1e-6):
     return np.stack(cols, axis=-1)
 
 
-@pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
-def test_gradient_and_jacobian_match_finite_differences(problem, mesh, rng):
-    nlp = build_nlp(problem, mesh, time_scale=3.0)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_gradient_and_jacobian_match_finite_differences(problem, variant, rng):
+    nlp = make_nlp(problem, variant, rng)
     z = random_point(nlp, rng)
     grad, jac = nlp.gradient_and_jacobian(z)
     jac_dense = dense(nlp.jacobian_rows, nlp.jacobian_cols, jac, (nlp.n_constraints, nlp.n_variables))
@@ -51,9 +73,9 @@ def test_gradient_and_jacobian_match_finite_differences(problem, mesh, rng):
     assert len(set(zip(nlp.jacobian_rows.tolist(), nlp.jacobian_cols.tolist()))) == jac.size  # no duplicates
 
 
-@pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
-def test_hessian_matches_finite_differences_of_lagrangian_gradient(problem, mesh, rng):
-    nlp = build_nlp(problem, mesh, time_scale=3.0)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_hessian_matches_finite_differences_of_lagrangian_gradient(problem, variant, rng):
+    nlp = make_nlp(problem, variant, rng)
     z = random_point(nlp, rng)
     lam = rng.standard_normal(nlp.n_constraints)
     sigma = 0.7
@@ -78,7 +100,8 @@ def reference_objective_and_constraints(nlp, z_hat):
     m = mesh.n_nodes
     z = z_hat * nlp.z_scale
     w = z[: m * nw].reshape(m, nw)
-    breaks = z[m * nw :]
+    theta = z[m * nw :]
+    breaks = theta if mesh.free_breaks else np.cumsum(mesh.fractions) / np.sum(mesh.fractions) * theta[0]
     durations = jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
     defects, objective = [], 0.0
     for k, (n, off) in enumerate(zip(mesh.points, mesh.offsets)):
@@ -88,14 +111,22 @@ def reference_objective_and_constraints(nlp, z_hat):
         defects.append(chebyshev.differentiation_matrix(n) @ x - durations[k] / 2 * f)
         objective = objective + durations[k] / 2 * chebyshev.clenshaw_curtis_weights(n) @ cost
     path = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(w[:, :nx], w[:, nx:], prob.params)
-    order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if mesh.n_segments > 1 else []
-    g = jnp.concatenate([jnp.concatenate(defects).ravel(), path.ravel(), jnp.array(order).reshape(-1)])
-    return objective, g
+    checks = []
+    for k, tau, r in zip(nlp.checks.segment, nlp.checks.tau, nlp.checks.row):
+        n, off = mesh.points[k], mesh.offsets[k]
+        wc = chebyshev.interpolation_matrix(n, [tau])[0] @ w[off : off + n]
+        checks.append(prob.path_constraints(wc[:nx], wc[nx:], prob.params)[r])
+    free = mesh.free_breaks and mesh.n_segments > 1
+    order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if free else []
+    g = jnp.concatenate(
+        [jnp.concatenate(defects).ravel(), path[nlp.node_rows], jnp.array(checks).reshape(-1), jnp.array(order).reshape(-1)]
+    )
+    return objective + prob.time_weight * breaks[-1], g
 
 
-@pytest.mark.parametrize("mesh", MESHES, ids=["psm", "psem"])
-def test_no_nonzero_outside_the_patterns_at_random_points(problem, mesh, rng):
-    nlp = build_nlp(problem, mesh, time_scale=3.0)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng):
+    nlp = make_nlp(problem, variant, rng)
 
     def constraints(z):
         return reference_objective_and_constraints(nlp, z)[1]
@@ -107,6 +138,7 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, mesh, rng):
     jac_mask = dense(nlp.jacobian_rows, nlp.jacobian_cols, 1.0, (nlp.n_constraints, nlp.n_variables)) > 0
     hess_mask = dense(nlp.hessian_rows, nlp.hessian_cols, 1.0, (nlp.n_variables,) * 2) > 0
     hess_mask |= hess_mask.T
+    jacobian, hessian = jax.jit(jax.jacfwd(constraints)), jax.jit(jax.hessian(lagrangian))
     for _ in range(3):
         z = jnp.asarray(random_point(nlp, rng))
         lam = jnp.asarray(rng.standard_normal(nlp.n_constraints))
@@ -114,8 +146,8 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, mesh, rng):
         nlp_obj, nlp_g = nlp.objective_and_constraints(np.asarray(z))
         np.testing.assert_allclose(nlp_g, g, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(nlp_obj, obj, rtol=1e-12)
-        full_jac = np.asarray(jax.jacfwd(constraints)(z))
-        full_hess = np.asarray(jax.hessian(lagrangian)(z, lam))
+        full_jac = np.asarray(jacobian(z))
+        full_hess = np.asarray(hessian(z, lam))
         assert np.abs(full_jac[~jac_mask]).max(initial=0) == 0
         assert np.abs(full_hess[~hess_mask]).max(initial=0) < 1e-12
 
