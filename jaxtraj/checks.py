@@ -163,13 +163,11 @@ class DenseCheck:
             means every row holds everywhere sampled); ``-inf`` without path constraints.
         times, rows: where rows exceeding the threshold should be imposed: per interval and
             row, at the largest excess and at :data:`INTERVAL_FRACTIONS` of the interval.
-        samples: points evaluated.
     """
 
     max_excess: float
     times: np.ndarray
     rows: np.ndarray
-    samples: int
 
 
 def dense_check(solution, per_interval: int = 50, threshold: float = 0.0) -> DenseCheck:
@@ -190,10 +188,13 @@ def dense_check(solution, per_interval: int = 50, threshold: float = 0.0) -> Den
         raise ValueError(f"per_interval must be >= 2, got {per_interval}")
     problem = solution.problem
     if problem.n_path == 0:
-        return DenseCheck(-np.inf, np.zeros(0), np.zeros(0, np.int64), 0)
+        return DenseCheck(-np.inf, np.zeros(0), np.zeros(0, np.int64))
+
+    def excess_at(t: np.ndarray) -> np.ndarray:
+        return path_excess(problem, np.concatenate([solution.state(t), solution.control(t)], axis=1))
+
     times = dense_times(solution.mesh, solution.break_times, per_interval)
-    w = np.concatenate([solution.state(times), solution.control(times)], axis=1)
-    excess = path_excess(problem, w)
+    excess = excess_at(times)
     n_intervals = solution.mesh.n_points - solution.mesh.n_segments  # sum over segments of N_k - 1
     # sample index (n_intervals, n_path) of the largest excess per interval and row; the final
     # point t_f belongs to the last interval
@@ -210,8 +211,7 @@ def dense_check(solution, per_interval: int = 50, threshold: float = 0.0) -> Den
     found_x = best_excess[cand_i, cand_r]
     width = np.maximum(spacing[best[cand_i, cand_r]], spacing[np.maximum(best[cand_i, cand_r] - 1, 0)])
     local_t = np.clip(found_t[:, None] + np.linspace(-1.0, 1.0, LOCAL_POINTS)[None, :] * width[:, None], 0.0, solution.tf)
-    local_w = np.concatenate([solution.state(local_t.ravel()), solution.control(local_t.ravel())], axis=1)
-    local_x = path_excess(problem, local_w).reshape(cand_i.size, LOCAL_POINTS, -1)[np.arange(cand_i.size), :, cand_r]
+    local_x = excess_at(local_t.ravel()).reshape(cand_i.size, LOCAL_POINTS, -1)[np.arange(cand_i.size), :, cand_r]
     pick = local_x.argmax(axis=1)
     local_best = local_x[np.arange(cand_i.size), pick]
     found_t = np.where(local_best > found_x, local_t[np.arange(cand_i.size), pick], found_t)
@@ -224,5 +224,4 @@ def dense_check(solution, per_interval: int = 50, threshold: float = 0.0) -> Den
     spread = starts[:, None] + np.asarray(INTERVAL_FRACTIONS)[None, :] * (ends - starts)[:, None]
     place_t = np.concatenate([found_t[hit], spread.ravel()])
     place_r = np.concatenate([cand_r[hit], np.repeat(cand_r[hit], len(INTERVAL_FRACTIONS))]).astype(np.int64)
-    samples = times.size + cand_i.size * LOCAL_POINTS
-    return DenseCheck(max_excess, place_t, place_r, samples)
+    return DenseCheck(max_excess, place_t, place_r)

@@ -108,10 +108,11 @@ def _add_problem_options(parser: argparse.ArgumentParser) -> None:
 
 def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
     """The JSON report of a UAV solve (see the README for the fields)."""
+    from .pipeline import REPORT_PER_INTERVAL
     from .solution import dense_times
     from .uav import clearance, quaternion_norm_error
 
-    t_dense = dense_times(solution.mesh, solution.break_times)
+    t_dense = dense_times(solution.mesh, solution.break_times, REPORT_PER_INTERVAL)
     x_dense = solution.state(t_dense)
     summary = solution.summary()
     report = {
@@ -149,7 +150,9 @@ def _solve(args) -> int:
     from .pipeline import make_guess
     from .planning import plan
     from .solver import solve
-    from .uav import CLEARANCE_TOLERANCE, uav_problem
+    from .checks import dense_check
+    from .refine import RefinementSettings
+    from .uav import uav_problem
     from .worlds import load_world
 
     world = load_world(args.world)
@@ -163,7 +166,8 @@ def _solve(args) -> int:
     options.update(dict(args.ipopt))
     solution = solve(problem, mesh, guess, options)
     report = solve_report(solution, world, guess.label)
-    flyable = report["min_clearance_dense"] >= -CLEARANCE_TOLERANCE
+    # flyable: the stop rule's dense check (50 samples per node interval and a local search)
+    flyable = dense_check(solution).max_excess <= RefinementSettings().path_tolerance
     report["success"] = solution.success and flyable
     status = "ok" if report["success"] else ("FAILED (collision between nodes)" if solution.success else "NOT CONVERGED")
     print(

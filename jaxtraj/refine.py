@@ -22,8 +22,9 @@ nodes' times), and the previous solution's interpolant is the next initial guess
 **Path constraints between the nodes** (see :mod:`jaxtraj.checks`). After every solve the
 interpolants are sampled at ``dense_per_interval`` points per node interval. Wherever a path
 row comes within ``NEAR x path_tolerance`` of its bound or beyond (the largest excess per node
-interval and row), that row is required at that time from then on: on every later mesh it is imposed there, as a check row between the nodes (or as
-the node's own row where the time falls on a node). The loop stops with success only when
+interval and row), that row is required at that time from then on: on every later mesh it is
+imposed there, as a check row between the nodes (or as the node's own row where the time falls
+on a node). The loop stops with success only when
 
 (a) ``eps_a,max <= tolerance``, (b) the last IPOPT solve converged, and (c) no path row is
 exceeded by more than ``path_tolerance`` anywhere on the dense samples.
@@ -32,10 +33,10 @@ When (a) and (b) hold but (c) does not, the next iteration solves the same mesh 
 new check rows (warm-started); when no new place can be added, or the iterations run out,
 the loop stops with ``"collision"`` (the name says what it means for the UAV problem, whose
 path rows are obstacles; for any OCP it is a path constraint violated between the nodes).
-``row_margin`` prunes node rows: a path row is imposed at a
-node only where the guess comes within ``row_margin`` of its bound there (plus the required
-places), so far obstacles get no rows at all; rows the trajectory later approaches are added by
-the dense check like any other violation.
+``row_margin`` prunes node rows: a path row is imposed at a node only where the guess comes
+within ``row_margin`` of its bound there (plus the required places), so far obstacles get no
+rows at all; rows the trajectory later approaches are added by the dense check like any other
+violation.
 """
 
 from __future__ import annotations
@@ -323,9 +324,7 @@ def refine(
             stop_reason = "tolerance"
             break
         grown = required.add(check.times, check.rows) if settings.check_points else required
-        if converged and _row_count(problem, mesh, solution, grown, settings) == _row_count(
-            problem, mesh, solution, required, settings
-        ):
+        if converged and not _adds_rows(problem, mesh, solution, required, grown, settings):
             stop_reason = "collision"  # no row left to add on this mesh
             break
         required = grown
@@ -341,8 +340,8 @@ def refine(
             new_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
         elif report.abs_max <= settings.tolerance:
             # the same mesh failed twice: more points in every segment
-            grown = [min(n + MIN_ADDED, settings.max_points) for n in mesh.points]
-            new_mesh = None if list(mesh.points) == grown else mesh.with_segments(grown, np.diff(solution.break_times))
+            points = [min(n + MIN_ADDED, settings.max_points) for n in mesh.points]
+            new_mesh = None if list(mesh.points) == points else mesh.with_segments(points, np.diff(solution.break_times))
         elif method == "psm":
             new_mesh = refine_psm(mesh, report, settings)
         else:
@@ -356,11 +355,15 @@ def refine(
     return Refinement(solution, report, history, check, stop_reason)
 
 
-def _row_count(problem: OCP, mesh: Mesh, solution: Solution, required: RequiredRows, settings) -> int:
-    """Path rows (node rows and check rows) of the next solve on ``mesh`` from ``solution``."""
+def _adds_rows(
+    problem: OCP, mesh: Mesh, solution: Solution, required: RequiredRows, grown: RequiredRows, settings
+) -> bool:
+    """Whether ``grown`` gives the next solve of ``mesh`` from ``solution`` more path rows (node
+    rows or check rows) than ``required``."""
     same_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
-    node_rows, checks = _path_rows(problem, same_mesh, Guess.from_solution(solution), required, settings)
-    return int(node_rows.sum()) + len(checks)
+    mask, before = _path_rows(problem, same_mesh, Guess.from_solution(solution), required, settings)
+    more_mask, after = grown.place(same_mesh, solution.break_times, mask)
+    return bool(more_mask.sum() > mask.sum() or len(after) > len(before))
 
 
 def _path_rows(problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, settings: RefinementSettings):

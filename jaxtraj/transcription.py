@@ -310,10 +310,13 @@ def transcribe(
     path_entry_row, path_entry_col = patterns.path_rows[entry], patterns.path_cols[entry]
     rows.append(n_defects + row_index[path_entry_node, path_entry_row])
     cols.append(path_entry_node * nw + path_entry_col)
-    # check rows: every node of the check's segment, times the path pattern of its row
+    # check rows: Jacobian entries for every node of the check's segment times the path pattern
+    # of its row; Hessian entries l_j l_k H_r between every pair of nodes (j, k) of the segment
     n_check = len(checks)
     check_interp = checks.interpolation(mesh)
     check_entry, check_node, check_col = [], [], []
+    hc_entry, hc_row, hc_col, hc_a, hc_b = [], [], [], [], []
+    pa, pb = patterns.path_hess_rows, patterns.path_hess_cols
     for c in range(n_check):
         k = checks.segment[c]
         nodes = offsets[k] + np.arange(mesh.points[k])
@@ -321,8 +324,18 @@ def transcribe(
         check_entry.append(np.full(nodes.size * wcols.size, c))
         check_node.append(np.repeat(nodes, wcols.size))
         check_col.append(np.tile(wcols, nodes.size))
-    cat = lambda parts, dtype=np.int64: np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)  # noqa: E731
+        nj, nl = (g.ravel() for g in np.meshgrid(nodes, nodes, indexing="ij"))
+        r = (nj[:, None] * nw + pa[None, :]).ravel()
+        q = (nl[:, None] * nw + pb[None, :]).ravel()
+        lower_triangle = r >= q
+        hc_entry.append(np.full(int(lower_triangle.sum()), c))
+        hc_row.append(r[lower_triangle])
+        hc_col.append(q[lower_triangle])
+        hc_a.append(np.tile(pa, nj.size)[lower_triangle])
+        hc_b.append(np.tile(pb, nj.size)[lower_triangle])
+    cat = lambda parts: np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)  # noqa: E731
     check_entry, check_node, check_col = cat(check_entry), cat(check_node), cat(check_col)
+    hc_entry, hc_row, hc_col, hc_a, hc_b = (cat(v) for v in (hc_entry, hc_row, hc_col, hc_a, hc_b))
     rows.append(n_defects + n_path_rows + check_entry)
     cols.append(check_node * nw + check_col)
     check_entry_weight = check_interp[check_entry, check_node]
@@ -341,22 +354,6 @@ def transcribe(
     tc = patterns.time_cols
     cross_r = np.repeat(break_col + time_entry_var, tc.size)
     cross_c = (point_node[time_entry_point][:, None] * nw + tc[None, :]).ravel()
-    # check rows: l_j l_k H_r between every pair of nodes (j, k) of the check's segment
-    hc_entry, hc_row, hc_col, hc_a, hc_b = [], [], [], [], []
-    pa, pb = patterns.path_hess_rows, patterns.path_hess_cols
-    for c in range(n_check):
-        k = checks.segment[c]
-        nodes = offsets[k] + np.arange(mesh.points[k])
-        nj, nl = (g.ravel() for g in np.meshgrid(nodes, nodes, indexing="ij"))
-        r = (nj[:, None] * nw + pa[None, :]).ravel()
-        q = (nl[:, None] * nw + pb[None, :]).ravel()
-        lower_triangle = r >= q
-        hc_entry.append(np.full(int(lower_triangle.sum()), c))
-        hc_row.append(r[lower_triangle])
-        hc_col.append(q[lower_triangle])
-        hc_a.append(np.tile(pa, nj.size)[lower_triangle])
-        hc_b.append(np.tile(pb, nj.size)[lower_triangle])
-    hc_entry, hc_row, hc_col, hc_a, hc_b = (cat(v) for v in (hc_entry, hc_row, hc_col, hc_a, hc_b))
     check_hess_weight = check_interp[hc_entry, hc_row // nw] * check_interp[hc_entry, hc_col // nw]
     n_cols_total = n_nodes * nw + n_theta
     raw_rows = np.concatenate([h_rows, cross_r, hc_row]).astype(np.int64)
