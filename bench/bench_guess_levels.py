@@ -42,7 +42,7 @@ QUICK = [
 TABLE_COLUMNS = (
     "level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",
     "obstacle_violation", "total_s", "paper_iterations", "paper_criterion", "paper_abs_error",
-    "paper_sum_violation", "paper_obstacle_violation", "paper_total_s", "min_clearance_dense",
+    "paper_sum_violation", "paper_obstacle_violation", "paper_total_s", "min_clearance_dense", "check_rows",
     "compile_s", "solve_s", "ipopt_iterations", "points", "tf",
 )  # fmt: skip
 
