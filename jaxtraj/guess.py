@@ -93,15 +93,17 @@ def _fill_free(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.n
     return np.where(np.isnan(values), mid, values)
 
 
-def simple_guess(problem: OCP) -> Guess:
+def simple_guess(problem: OCP, tf: float | None = None) -> Guess:
     """The paper's simple guess: straight lines between the boundary states and controls.
 
-    ``t_f = (tf_min + tf_max) / 2`` (90 s for the UAV problem); where ``tf_max`` is
-    infinite, ``max(2 tf_min, 1)``. Free boundary values are replaced by the middle of
-    their bounds (or 0).
+    Free boundary values are replaced by the middle of their bounds (or 0). ``tf`` defaults to
+    the problem's ``tf_guess``. Where we differ from the paper, and why: the paper's simple guess
+    takes ``t_f = (tf_min + tf_max) / 2``, 90 s for the UAV problem, whose flights take 2–6 s;
+    a hover of 90 s is far from every solution, and IPOPT spends its iterations (or fails)
+    shrinking it. The UAV problem's ``tf_guess`` is the straight line at half the speed limit
+    (:func:`jaxtraj.uav.uav_problem`); ``simple_guess(problem, tf=90.0)`` is the paper's guess.
     """
-    tf_min, tf_max = problem.tf_bounds
-    tf = 0.5 * (tf_min + tf_max) if np.isfinite(tf_max) else max(2.0 * tf_min, 1.0)
+    tf = problem.tf_guess if tf is None else float(tf)
     x0 = _fill_free(problem.initial_state, problem.state_lower, problem.state_upper)
     xf = _fill_free(problem.final_state, problem.state_lower, problem.state_upper)
     u0 = _fill_free(problem.initial_control, problem.control_lower, problem.control_upper)

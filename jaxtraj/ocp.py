@@ -62,6 +62,8 @@ class OCP:
         path_constraints: ``h(x, u, params) -> (n_path,)`` or ``None``.
         path_lower, path_upper: bounds of ``h`` (default ``[0, inf)``).
         tf_bounds: ``(tf_min, tf_max)`` in seconds; equal values fix ``t_f``.
+        tf_guess: typical final time (s) for guesses that know nothing but the OCP (the simple
+            guess); ``None``: the middle of ``tf_bounds`` (``max(2 tf_min, 1)`` if unbounded).
         time_weight: ``rho`` (objective units per second), the terminal cost ``rho t_f`` added to
             the objective. It removes the flat direction of problems whose running cost vanishes
             at the final state (hovering at the goal costs nothing, so any ``t_f`` beyond the
@@ -88,6 +90,7 @@ class OCP:
     path_lower: Any = None
     path_upper: Any = None
     tf_bounds: tuple[float, float] = (0.0, np.inf)
+    tf_guess: float | None = None
     time_weight: float = 0.0
     state_scale: Any = None
     control_scale: Any = None
@@ -131,6 +134,13 @@ class OCP:
         if not (0.0 <= tf_min <= tf_max) or np.isnan(tf_max):
             raise ValueError(f"tf_bounds must satisfy 0 <= tf_min <= tf_max, got {self.tf_bounds}")
         set_("tf_bounds", (tf_min, tf_max))
+        if self.tf_guess is None:
+            tf_guess = 0.5 * (tf_min + tf_max) if np.isfinite(tf_max) else max(2.0 * tf_min, 1.0)
+        else:
+            tf_guess = float(self.tf_guess)
+            if not (np.isfinite(tf_guess) and tf_guess > 0 and tf_min <= tf_guess <= tf_max):
+                raise ValueError(f"tf_guess must be finite, positive and within tf_bounds {self.tf_bounds}, got {self.tf_guess!r}")
+        set_("tf_guess", tf_guess)
         rho = float(self.time_weight)
         if not (np.isfinite(rho) and rho >= 0.0):
             raise ValueError(f"time_weight must be finite and >= 0, got {self.time_weight!r}")

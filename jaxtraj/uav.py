@@ -32,6 +32,12 @@ Where we differ from the paper's literal NLP, and why:
   boundary — exactly so at the tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is
   ``d = R - c``. So the refinement loop's default path tolerance of 1e-3 (constraint units)
   means "clearance >= -1 mm" (:mod:`jaxtraj.refine`).
+* **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
+  ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
+  implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
+  criterion vanishes: from a poor guess IPOPT was measured to drive ``t_f`` to zero and stop
+  there, infeasible, after 1000 iterations (simple3, PSEM, multi-segment position guess).
+  ``tf_guess``, the simple guess's final time, is twice that bound (half the speed limit).
 * **Time weight.** The criterion vanishes while the vehicle hovers at the goal, so ``t_f``
   is a flat direction of the paper's NLP: any hover appended to the manoeuvre is optimal, and
   PSEM stretches its last segment into one, leaving few nodes on the flight itself. The
@@ -90,7 +96,8 @@ def uav_problem(
     *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> OCP:
-    """The paper's OCP for ``world``: hover to hover, free ``t_f`` in ``[0, model.tf_max]``.
+    """The paper's OCP for ``world``: hover to hover, free ``t_f`` up to ``model.tf_max`` (and at
+    least the implied minimum, see the module docstring).
 
     Args:
         world: the scenario (start, goal, obstacles, position bounds).
@@ -114,6 +121,7 @@ def uav_problem(
         "clearance_tolerance": jnp.asarray(CLEARANCE_TOLERANCE),
     }
     vmax = model.velocity_max
+    tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
     q_upper = 1.0 if literal_quaternion_norm else np.inf
     q_lower_vec = -1.0 if literal_quaternion_norm else -np.inf
     state_lower = np.concatenate(
@@ -146,7 +154,8 @@ def uav_problem(
         path_constraints=path,
         path_lower=path_lower,
         path_upper=path_upper,
-        tf_bounds=(0.0, model.tf_max),
+        tf_bounds=(tf_min, model.tf_max),
+        tf_guess=min(2.0 * tf_min, model.tf_max) if tf_min > 0 else None,
         time_weight=time_weight,
         state_names=quadrotor.STATE_NAMES,
         control_names=quadrotor.CONTROL_NAMES,
