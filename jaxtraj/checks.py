@@ -35,7 +35,7 @@ from .nodes import node_model, node_values
 from .ocp import OCP
 from .solution import dense_times
 
-__all__ = ["CheckPoints", "RequiredRows", "DenseCheck", "dense_check", "near_rows", "path_excess"]
+__all__ = ["CheckPoints", "RequiredRows", "DenseCheck", "dense_check", "interval_checks", "near_rows", "path_excess"]
 
 #: |tau - tau_node| below which a required time is taken to be that node
 NODE_TOLERANCE = 1e-9
@@ -77,6 +77,15 @@ class CheckPoints:
 
     def __len__(self) -> int:
         return int(self.segment.size)
+
+    def merge(self, other: "CheckPoints") -> "CheckPoints":
+        """These check points and ``other``'s, duplicates (same segment, ``tau`` and row) once."""
+        seg = np.concatenate([self.segment, other.segment])
+        tau = np.concatenate([self.tau, other.tau])
+        row = np.concatenate([self.row, other.row])
+        _, keep = np.unique(np.column_stack([seg, np.round(tau, 12), row]), axis=0, return_index=True)
+        keep.sort()
+        return CheckPoints(seg[keep], tau[keep], row[keep])
 
     def validate(self, mesh: Mesh, n_path: int) -> None:
         """Raise ``ValueError`` unless every segment and row index exists."""
@@ -143,6 +152,29 @@ def path_excess(problem: OCP, w: np.ndarray) -> np.ndarray:
     positive outside (constraint units), negative inside (minus the distance to the nearer bound)."""
     h = node_values(node_model(problem), np.asarray(w, float), problem.params)[2]
     return np.maximum(problem.path_lower - h, h - problem.path_upper)
+
+
+def interval_checks(problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float) -> CheckPoints:
+    """``count`` check points inside every node interval of ``mesh`` (equally spaced in ``tau``),
+    each with the rows that ``sample`` comes within ``margin`` of their bound there (:func:`near_rows`).
+
+    Args:
+        problem: the OCP; mesh: the mesh; break_times: its break times ``(S + 1,)`` (s).
+        sample: ``times (K,) -> node variables (K, n_w)``, e.g. the guess of the solve.
+        count: points per interval (0: none); margin: constraint units.
+    """
+    if count == 0 or problem.n_path == 0:
+        return CheckPoints.empty()
+    inner = np.arange(1, count + 1) / (count + 1)
+    segment, tau = [], []
+    for k, n in enumerate(mesh.points):
+        nodes = chebyshev.nodes(n)
+        tau.append((nodes[:-1, None] + inner[None, :] * np.diff(nodes)[:, None]).ravel())
+        segment.append(np.full(tau[-1].size, k))
+    segment, tau = np.concatenate(segment), np.concatenate(tau)
+    t0, t1 = break_times[segment], break_times[segment + 1]
+    point, row = np.nonzero(near_rows(problem, sample(t0 + (tau + 1.0) * 0.5 * (t1 - t0)), margin))
+    return CheckPoints(segment[point], tau[point], row)
 
 
 def near_rows(problem: OCP, w: np.ndarray, margin: float) -> np.ndarray:

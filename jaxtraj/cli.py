@@ -64,6 +64,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="samples per node interval of the collision check (default 50)")
     pl.add_argument("--node-only", action="store_true",
                     help="obstacle rows at the nodes only, no check rows between them (a collision then ends the run)")
+    pl.add_argument("--interval-checks", type=int, default=1, metavar="N",
+                    help="check points inside every node interval on every solve (default 1; 0: none)")
+    pl.add_argument("--no-dual-warm-start", action="store_true",
+                    help="warm-start each refinement step from the previous trajectory only, not its multipliers")
     pl.add_argument("--json", type=Path, help="write the report to this JSON file")
     pl.add_argument("--plot", type=Path, help="write the figures to this PNG file")
     pl.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -219,6 +223,7 @@ def _plan(args) -> int:
     settings = RefinementSettings(
         tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit, rule=args.rule,
         dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
+        interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
 
     def progress(i, rec):

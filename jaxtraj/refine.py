@@ -16,8 +16,12 @@ Rules, with ``eps`` the tolerance and ``P_k = max(ceil(log_{N_k}(eps_a,max / eps
   they are.
 
 Each new mesh keeps the previous solution's break times (splits add breaks at the split
-nodes' times), and the previous solution's interpolant is the next initial guess
-(primal warm start; the multipliers do not carry over between meshes of different sizes).
+nodes' times), and the previous solution's interpolant is the next initial guess. Its
+multipliers are mapped onto the new mesh too (``dual_warm_start``, :mod:`jaxtraj.warmstart`):
+defect and bound multipliers as densities, path-row multipliers as point masses. Measured on
+walls, PSM from the position guess at 35 points: without them the re-solve after adding check
+rows left the solution (``t_f`` 3.4 s -> 12.9 s -> 75 s) and the run hit the time limit; with
+them it stayed and ended ok in 3 solves (``bench/bench_convergence.py``).
 
 **Path constraints between the nodes** (see :mod:`jaxtraj.checks`). After every solve the
 interpolants are sampled at ``dense_per_interval`` points per node interval. Wherever a path
@@ -33,6 +37,18 @@ When (a) and (b) hold but (c) does not, the next iteration solves the same mesh 
 new check rows (warm-started); when no new place can be added, or the iterations run out,
 the loop stops with ``"collision"`` (the name says what it means for the UAV problem, whose
 path rows are obstacles; for any OCP it is a path constraint violated between the nodes).
+**Check points inside every node interval** (``interval_checks``, default 1: the midpoint).
+A polynomial can pass through a keep-out zone between two nodes that both lie outside it; on a
+coarse first mesh this is where the optimiser goes (walls at 15 points: through the middle of an
+obstacle, row excess 0.09 of at most 0.097), and the refinement never recovered from that
+topology. The first solve imposes every path row at every interval midpoint, as its guess may be
+far from the solution; later solves impose the rows that their guess, the previous solution,
+comes within ``check_margin`` of there. The midpoints make the violation shallower (walls: 0.07)
+rather than impossible; with them the later solves pull the trajectory out (walls, every path
+level, PSM and PSEM: ok in 3–4 solves). Measured cost: a first NLP from a guess that runs through
+several obstacles is harder (random_columns from the simple guess ends at the time limit;
+``interval_checks=0`` ends ok there).
+
 ``row_margin`` prunes node rows: a path row is imposed at a node only where the guess comes
 within ``row_margin`` of its bound there (plus the required places), so far obstacles get no
 rows at all; rows the trajectory later approaches are added by the dense check like any other
@@ -49,7 +65,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from . import chebyshev
-from .checks import DenseCheck, RequiredRows, dense_check, near_rows
+from .checks import DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
 from .error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
 from .guess import Guess, resolve_guess
 from .mesh import Mesh
@@ -83,10 +99,16 @@ class RefinementSettings:
         dense_per_interval: samples per node interval of the dense path-constraint check.
         path_tolerance: largest path-row excess (constraint units) the stop rule accepts on the
             dense samples; for the UAV problem's obstacle rows 1e-3 is exactly 1 mm of clearance.
-        check_points: add check rows where the dense check finds a violation; ``False`` keeps
-            the constraints at the nodes only (a violation between them then ends the loop).
+        check_points: add check rows where the dense check finds a violation, and the interval
+            check points; ``False`` keeps the constraints at the nodes only (a violation between
+            them then ends the loop).
         row_margin: impose a node's path row only where the guess is within this distance
             (constraint units) of the row's bound; ``inf`` imposes every row at every node.
+        interval_checks: check points inside every node interval on every solve, with the path
+            rows the guess comes within ``check_margin`` (constraint units) of there (see the
+            module docstring); 0: none.
+        dual_warm_start: start every solve after the first from the previous solution's
+            multipliers, mapped onto the new mesh (:mod:`jaxtraj.warmstart`), not only its primal.
     """
 
     tolerance: float = 1e-2
@@ -101,6 +123,9 @@ class RefinementSettings:
     path_tolerance: float = 1e-3
     check_points: bool = True
     row_margin: float = math.inf
+    interval_checks: int = 1
+    check_margin: float = 2.0
+    dual_warm_start: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
@@ -119,6 +144,10 @@ class RefinementSettings:
             raise ValueError(f"dense_per_interval must be >= 2, got {self.dense_per_interval}")
         if not (math.isfinite(self.path_tolerance) and self.path_tolerance > 0):
             raise ValueError(f"path_tolerance must be finite and positive, got {self.path_tolerance}")
+        if int(self.interval_checks) != self.interval_checks or self.interval_checks < 0:
+            raise ValueError(f"interval_checks must be a non-negative integer, got {self.interval_checks!r}")
+        if not self.check_margin > 0:
+            raise ValueError(f"check_margin must be positive, got {self.check_margin}")
         if not self.row_margin > 0:
             raise ValueError(f"row_margin must be positive, got {self.row_margin}")
 
@@ -288,14 +317,16 @@ def refine(
     history: list[IterationRecord] = []
     required = RequiredRows.empty()
     stop_reason = "max_iterations"
+    previous: Solution | None = None
     for it in range(settings.max_iterations):
         remaining = settings.time_limit_s - (time.perf_counter() - start)
         opts = dict(options or {})
         if math.isfinite(remaining):
             opts["max_wall_time"] = max(remaining, 1e-3)
         guess = resolve_guess(problem, guess)
-        node_rows, checks = _path_rows(problem, mesh, guess, required, settings)
-        solution = solve(problem, mesh, guess, opts, node_rows=node_rows, checks=checks)
+        node_rows, checks = _path_rows(problem, mesh, guess, required, settings, first=previous is None)
+        warm = previous if settings.dual_warm_start else None
+        solution = solve(problem, mesh, guess, opts, warm_start=warm, node_rows=node_rows, checks=checks)
         report = discretisation_error(solution, settings.n_simpson)
         check = dense_check(solution, settings.dense_per_interval, -NEAR * settings.path_tolerance)
         clear = check.max_excess <= settings.path_tolerance
@@ -349,7 +380,7 @@ def refine(
         if new_mesh is None:
             stop_reason = "max_points"
             break
-        mesh, guess = new_mesh, Guess.from_solution(solution)
+        mesh, guess, previous = new_mesh, Guess.from_solution(solution), solution
     if stop_reason != "tolerance" and solution.success and report.abs_max <= settings.tolerance and not clear:
         stop_reason = "collision"
     return Refinement(solution, report, history, check, stop_reason)
@@ -362,13 +393,16 @@ def _adds_rows(
     rows or check rows) than ``required``."""
     same_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
     mask, before = _path_rows(problem, same_mesh, Guess.from_solution(solution), required, settings)
-    more_mask, after = grown.place(same_mesh, solution.break_times, mask)
+    more_mask, after = _path_rows(problem, same_mesh, Guess.from_solution(solution), grown, settings)
     return bool(more_mask.sum() > mask.sum() or len(after) > len(before))
 
 
-def _path_rows(problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, settings: RefinementSettings):
+def _path_rows(
+    problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, settings: RefinementSettings, first: bool = False
+):
     """The node-row mask and check points of the next solve: rows near the guess at each node
-    (``row_margin``) and every required place, mapped onto ``mesh`` with the guess's break times."""
+    (``row_margin``), every required place, mapped onto ``mesh`` with the guess's break times,
+    and the interval check points near the guess (``interval_checks``, ``check_margin``)."""
     if problem.n_path == 0:
         return None, None
     breaks = mesh.break_fractions() * guess.tf
@@ -377,4 +411,9 @@ def _path_rows(problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, s
     else:
         states, controls = guess.sample(mesh.node_times(breaks))
         mask = near_rows(problem, np.concatenate([states, controls], axis=1), settings.row_margin)
-    return required.place(mesh, breaks, mask)
+    mask, checks = required.place(mesh, breaks, mask)
+    sample = lambda t: np.concatenate(guess.sample(t), axis=1)  # noqa: E731
+    margin = math.inf if first else settings.check_margin  # the first guess may be far from the solution
+    count = settings.interval_checks if settings.check_points else 0
+    near = interval_checks(problem, mesh, breaks, sample, count, margin)
+    return mask, checks.merge(near)

@@ -83,6 +83,8 @@ class Solution:
             ``path_rows`` (node path rows imposed), ``check_rows`` (path rows between nodes).
         multipliers: ``(constraint, lower, upper)`` duals of the scaled NLP (for warm starts).
         guess_label: the guess it started from.
+        node_rows, checks: the NLP's path rows: the node-row mask ``(M, n_path)`` and the
+            :class:`~jaxtraj.checks.CheckPoints` (where ``multipliers``' path block belongs).
     """
 
     problem: OCP
@@ -101,6 +103,8 @@ class Solution:
     nlp_size: dict[str, int]
     multipliers: tuple[np.ndarray, np.ndarray, np.ndarray] = field(repr=False)
     guess_label: str = ""
+    node_rows: np.ndarray | None = field(default=None, repr=False)
+    checks: Any = field(default=None, repr=False)
 
     @property
     def tf(self) -> float:

@@ -17,6 +17,7 @@ from .ocp import OCP
 from .solution import Solution, Timings, compute_metrics, dense_times
 from .nodes import BlockPatterns, block_patterns
 from .transcription import NLP, transcribe
+from .warmstart import carry_multipliers
 
 __all__ = ["solve", "build_nlp", "initial_point"]
 
@@ -67,8 +68,8 @@ def solve(
     mesh: Mesh,
     guess: Guess | str = "simple",
     options: Mapping[str, Any] | None = None,
-    multipliers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     *,
+    warm_start: Solution | None = None,
     node_rows: np.ndarray | None = None,
     checks: CheckPoints | None = None,
 ) -> Solution:
@@ -81,7 +82,8 @@ def solve(
             ``"simple"``.
         options: IPOPT options overriding :data:`jaxtraj.ipopt.DEFAULT_OPTIONS`;
             ``{"hessian_approximation": "limited-memory"}`` replaces the exact Hessian by L-BFGS.
-        multipliers: duals of an earlier solve of an NLP of the same size (warm start).
+        warm_start: an earlier solution of ``problem`` (any mesh) whose duals start IPOPT
+            (:func:`~jaxtraj.warmstart.carry_multipliers`, with ``warm_start_init_point``).
         node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
         checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).
 
@@ -101,6 +103,9 @@ def solve(
     compile_start = time.perf_counter()
     nlp.warm_up(z0, exact_hessian=exact_hessian)
     compile_s += time.perf_counter() - compile_start
+    multipliers = None
+    if warm_start is not None:
+        multipliers = carry_multipliers(warm_start, nlp, nlp.mesh.break_fractions() * guess.tf)
     result = run_ipopt(nlp, z0, options, multipliers=multipliers)
     states, controls, breaks = nlp.unpack(result.z)
     defects = nlp.defects(result.z)
@@ -128,6 +133,8 @@ def solve(
         },
         multipliers=(result.constraint_multipliers, result.lower_multipliers, result.upper_multipliers),
         guess_label=guess.label,
+        node_rows=nlp.node_rows,
+        checks=nlp.checks,
     )
     path_dense = partial.path_values(dense_times(mesh, breaks)) if problem.n_path else None
     metrics = compute_metrics(problem, states, controls, defects, path_dense)
