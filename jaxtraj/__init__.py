@@ -1,9 +1,15 @@
 """jaxtraj: UAV trajectory planning by Chebyshev pseudospectral optimal control (JAX + IPOPT).
 
-Importing jaxtraj enables float64 in JAX (the NLP needs it).
+Importing jaxtraj enables float64 in JAX (the NLP needs it) and, first of all, pins the
+CPU kernels of OpenBLAS and XLA to AVX2 so that results are the same bits on other x86-64 CPUs
+(:mod:`jaxtraj._floating_point`; ``JAXTRAJ_NATIVE_FP=1`` opts out).
 """
 
-import jax
+from ._floating_point import pin_floating_point
+
+pin_floating_point()
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

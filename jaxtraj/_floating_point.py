@@ -1,0 +1,54 @@
+"""One floating-point path on every x86-64 CPU with AVX2: the kernels are pinned before they load.
+
+Two libraries pick their kernels by the CPU they run on. OpenBLAS (bundled with cyipopt's
+MUMPS and with NumPy) chooses among per-microarchitecture kernels at load time, and XLA
+compiles our node kernels for the host's widest vector ISA. An AVX-512 Xeon and an AVX2 EPYC
+therefore round differently, IPOPT's iterates drift apart, and a solve near a branch point can
+end differently. The project measured exactly that: random_columns from the simple guess ended
+ok on an EPYC and at ``max_iterations`` on a Xeon.
+
+Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless already set:
+
+* ``OPENBLAS_CORETYPE=Haswell``: the AVX2 + FMA kernels, on every CPU that has both;
+* ``XLA_FLAGS += --xla_cpu_max_isa=AVX2``: XLA targets no wider ISA.
+
+This does not make a fragile solve robust (the refinement loop's aids do that, see
+:mod:`jaxtraj.refine`); it makes a result the same bits on other CPUs of the family. It has no
+effect on a library already loaded when jaxtraj is imported (import jaxtraj before NumPy or JAX
+to pin those too), nor on non-x86 CPUs. ``JAXTRAJ_NATIVE_FP=1`` keeps each library's own choice.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+
+__all__ = ["pin_floating_point", "PINNED"]
+
+#: what :func:`pin_floating_point` sets (variable -> value)
+PINNED = {"OPENBLAS_CORETYPE": "Haswell", "XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
+def pin_floating_point(environ=os.environ) -> dict[str, str]:
+    """Set :data:`PINNED` in ``environ`` where the CPU allows and the user has not chosen;
+    returns what was set."""
+    if environ.get("JAXTRAJ_NATIVE_FP") == "1" or platform.machine().lower() not in ("x86_64", "amd64"):
+        return {}
+    done = {}
+    if "OPENBLAS_CORETYPE" not in environ and {"avx2", "fma"} <= _cpu_flags():
+        environ["OPENBLAS_CORETYPE"] = done["OPENBLAS_CORETYPE"] = PINNED["OPENBLAS_CORETYPE"]
+    flags = environ.get("XLA_FLAGS", "")
+    if "xla_cpu_max_isa" not in flags:
+        environ["XLA_FLAGS"] = done["XLA_FLAGS"] = (flags + " " + PINNED["XLA_FLAGS"]).strip()
+    return done
