@@ -2,9 +2,10 @@
 
 For each case the NLP is transcribed once by jaxtraj; CasADi then rebuilds *the same* NLP
 symbolically — same scaled variables ``z_hat``, same differentiation matrices, quadrature
-weights, bounds, constraint order and minimum-share rows, the UAV dynamics, criterion and
-obstacle rows re-written in CasADi SX — and both start IPOPT from the same point (the
-position guess through the world's stored Lazy Theta* path) with the same options
+weights, break-time map, bounds, constraint order and minimum-share rows, the UAV dynamics,
+criterion with the time weight and scaled obstacle rows re-written in CasADi SX — and both start
+IPOPT from the same point (the position guess through the world's stored Lazy Theta* path, or
+with ``--guess simple`` the simple guess on 15 and 30 points) with the same options
 (:data:`jaxtraj.ipopt.DEFAULT_OPTIONS`, MUMPS). CasADi's functions are expanded to SX
 (``expand=True``, its fastest interpreted mode) and it computes its own exact Hessian.
 
@@ -40,6 +41,8 @@ from jaxtraj.ipopt import DEFAULT_OPTIONS, run_ipopt
 from jaxtraj.solver import build_nlp, initial_point
 
 CASES = [("psm", 1, 15), ("psm", 1, 30), ("psm", 1, 60), ("psem", 4, 15), ("psem", 8, 15)]
+#: the convergence comparison from the simple guess (``--guess simple``): 15 and 30 points
+SIMPLE_CASES = [("psm", 1, 15), ("psm", 1, 30), ("psem", 2, 15)]
 
 
 def casadi_node_function(problem: jt.OCP) -> "ca.Function":
@@ -66,7 +69,7 @@ def casadi_node_function(problem: jt.OCP) -> "ca.Function":
     cost = ca.dot(dx, ca.DM(p["Q"]) * dx) + float(p["Q_q"]) * (1 - q[0] / ca.sqrt(ca.dot(q, q))) + ca.dot(du, ca.DM(p["R"]) * du)
     centres, r = p["obstacle_centres"], float(p["keep_out_radius"])
     rel = ca.repmat(x[: centres.shape[1]].T, centres.shape[0], 1) - ca.DM(centres)
-    h = ca.sum2(rel * rel) - r**2
+    h = (ca.sum2(rel * rel) - r**2) / (2.0 * r - float(p["clearance_tolerance"]))
     return ca.Function("node", [x, u], [f, cost, h])
 
 
@@ -77,8 +80,9 @@ def casadi_solver(nlp, options: dict):
     z_hat = ca.MX.sym("z", nlp.n_variables)
     z = z_hat * ca.DM(nlp.z_scale)
     w = ca.reshape(z[: m * (nx + nu)], nx + nu, m)  # column j = node j
-    breaks = z[m * (nx + nu) :]
-    durations = breaks - ca.vertcat(0, breaks)[: breaks.numel()]
+    theta = z[m * (nx + nu) :]
+    breaks = ca.DM(a["break_map"]) @ theta  # T_1..T_S (fixed fractions of t_f, or free)
+    durations = ca.DM(a["duration_map"]) @ theta
     half_h = ca.vec(0.5 * durations[a["point_segment"].tolist()])
     f, cost, h = casadi_node_function(prob).map(m)(w[:nx, :], w[nx:, :])
     node = a["point_node"].tolist()
@@ -86,8 +90,8 @@ def casadi_solver(nlp, options: dict):
     defects = w[:nx, :] @ diff.T - f[:, node] * ca.repmat(half_h.T, nx, 1)  # (nx, P): column p = point p
     g = [ca.vec(defects), ca.vec(h)]
     if a["ordering"].size:
-        g.append(ca.DM(a["ordering"]) @ breaks)
-    objective = ca.dot(half_h * ca.DM(a["quad_weight"]), ca.vec(cost[0, node]))
+        g.append(ca.DM(a["ordering"]) @ theta)
+    objective = ca.dot(half_h * ca.DM(a["quad_weight"]), ca.vec(cost[0, node])) + prob.time_weight * breaks[-1]
     opts = {"expand": True, "print_time": False, "ipopt": {k: v for k, v in options.items() if k != "sb"}}
     opts["ipopt"]["sb"] = "yes"
     return ca.nlpsol("casadi", "ipopt", {"x": z_hat, "f": objective, "g": ca.vertcat(*g)}, opts)
@@ -120,6 +124,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--worlds", nargs="+", default=["simple2", "random_columns"])
+    parser.add_argument("--guess", choices=("position", "simple", "paper-simple"), default="position",
+                        help="start point: the position guess (default), the simple guess, or the paper's simple "
+                             "guess (t_f = 90 s); the simple guesses solve SIMPLE_CASES")  # fmt: skip
     args = parser.parse_args()
     options = {**DEFAULT_OPTIONS, "max_wall_time": args.time_limit}
     print("| world | mesh | nodes | jaxtraj status | iter | J | solve [s] | CasADi status | iter | J | solve [s] "
@@ -129,8 +136,12 @@ def main() -> None:
     for world_name in args.worlds:
         world = jt.load_world(world_name)
         problem = jt.uav_problem(world)
-        guess = jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
-        for method, segments, points in CASES:
+        if args.guess in ("simple", "paper-simple"):
+            tf = 0.5 * sum(problem.tf_bounds) if args.guess == "paper-simple" else None
+            guess, cases = jt.simple_guess(problem, tf), SIMPLE_CASES
+        else:
+            guess, cases = jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal), CASES
+        for method, segments, points in cases:
             mesh = jt.Mesh.uniform(segments, points)
             ours = [jt.solve(problem, mesh, guess, options) for _ in range(args.repeats)]
             t0 = time.perf_counter()
@@ -162,7 +173,7 @@ def main() -> None:
     for note in notes:
         print(f"- {note}")
     print(f"\n({platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi {ca.__version__}; "
-          f"median of {args.repeats} solves; {args.time_limit:g} s wall-time cap per solve)")  # fmt: skip
+          f"{args.guess} guess; median of {args.repeats} solves; {args.time_limit:g} s wall-time cap per solve)")  # fmt: skip
 
 
 if __name__ == "__main__":

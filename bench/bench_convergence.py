@@ -1,0 +1,83 @@
+"""Convergence benchmark: every shipped 2D world, every path level, PSM and PSEM (single and multi).
+
+Each run is the full pipeline (Lazy Theta* path, guess clipped into the bounds, mesh refinement
+to eps_a,max <= 1e-2 and a collision-free dense check, at most 10 iterations) with a wall-clock
+cap per run. ``--no-dual-warm-start`` and ``--interval-checks 0`` switch off the two convergence
+aids of :class:`~jaxtraj.refine.RefinementSettings`, to measure what each buys. All runs share
+one process.
+
+Writes ``<out>/convergence[_<tag>].md`` and ``.csv`` (the :data:`jaxtraj.study.COLUMNS` plus the
+IPOPT iterations of every refinement step) and prints the Markdown.
+
+    python bench/bench_convergence.py [--worlds simple,walls] [--time-limit 60] [--tag name]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import sys
+from pathlib import Path
+
+from jaxtraj.cache import enable_compilation_cache
+from jaxtraj.refine import RefinementSettings
+from jaxtraj.study import COLUMNS, Config, markdown_table, run_grid, write_csv
+from jaxtraj.worlds import available_worlds, load_world
+
+HERE = Path(__file__).resolve().parent
+PATH_LEVELS = ("position", "velocity", "orientation", "angular_rate", "angular_rate+control")
+SHAPES = (("single", "psm"), ("single", "psem"), ("multi", "psem"))
+TABLE = ("world", "init", "level", "method", "status", "iterations", "ipopt_iterations", "steps", "criterion",
+         "abs_error", "min_clearance_dense", "check_rows", "points", "tf", "total_s")  # fmt: skip
+
+
+def grid(worlds) -> list[Config]:
+    return [Config(w, init, level, True, method) for w in worlds for init, method in SHAPES for level in PATH_LEVELS]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    two_d = [w for w in available_worlds() if load_world(w).dimension == 2]
+    parser.add_argument("--worlds", default=",".join(two_d), help="comma-separated (default: every 2D world)")
+    parser.add_argument("--time-limit", type=float, default=60.0, help="cap per run (s)")
+    parser.add_argument("--no-dual-warm-start", action="store_true")
+    parser.add_argument("--interval-checks", type=int, default=RefinementSettings.interval_checks)
+    parser.add_argument("--tag", default="", help="suffix of the output files")
+    parser.add_argument("--out", type=Path, default=HERE / "results")
+    args = parser.parse_args(argv)
+    enable_compilation_cache()
+    settings = RefinementSettings(
+        time_limit_s=args.time_limit, dual_warm_start=not args.no_dual_warm_start, interval_checks=args.interval_checks
+    )
+
+    def progress(row):
+        print(f"  {row['world']:14s} {row['init']:6s} {row['level']:21s} {row['method']:4s} {row['status']:14s} "
+              f"it={row['iterations']} ipopt={row['ipopt_iterations']} {row['total_s']:.1f}s", file=sys.stderr, flush=True)  # fmt: skip
+
+    rows, results = run_grid(grid(args.worlds.split(",")), settings, progress)
+    for row, result in zip(rows, results):
+        row["steps"] = "/".join(str(r.nlp_iterations) for r in result.refinement.history) if result else ""
+    ok = sum(r["status"] == "ok" for r in rows)
+    ipopt = sum(int(r["ipopt_iterations"]) for r in rows if r["ipopt_iterations"] == r["ipopt_iterations"])
+    stem = "convergence" + (f"_{args.tag}" if args.tag else "")
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, args.out / f"{stem}.csv", COLUMNS + ("steps",))
+    text = "\n".join([
+        f"# Convergence: {ok} of {len(rows)} runs ok, {ipopt} IPOPT iterations in all",
+        "",
+        f"{datetime.date.today()}, {platform.machine()} ({os.cpu_count()} cores), Python {platform.python_version()}; "
+        f"eps_a,max <= 1e-2, <= 10 iterations, {args.time_limit:g} s cap per run; dual warm start "
+        f"{'off' if args.no_dual_warm_start else 'on'}, check points per interval {args.interval_checks}. "
+        "`steps`: IPOPT iterations of each refinement step.",
+        "",
+        markdown_table(rows, TABLE),
+    ]) + "\n"  # fmt: skip
+    (args.out / f"{stem}.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
