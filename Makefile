@@ -18,7 +18,7 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/jaxtraj plan --world random_columns --method psem --guess position --json $(OUT)/demo_random_columns.json --plot $(OUT)/demo_random_columns.png
-	$(BIN)/jaxtraj levels --world random_columns --levels simple position orientation angular_rate+control --methods psm --time-limit 120 --csv $(OUT)/demo_levels.csv --plot $(OUT)/demo_levels.png
+	$(BIN)/jaxtraj levels --world random_columns --levels position orientation angular_rate+control --methods psm --time-limit 120 --csv $(OUT)/demo_levels.csv --plot $(OUT)/demo_levels.png
 	@echo "figures: $(OUT)/demo_random_columns.png $(OUT)/demo_levels.png"
 
 test: $(STAMP)
