@@ -78,6 +78,11 @@ class CheckPoints:
     def __len__(self) -> int:
         return int(self.segment.size)
 
+    def times(self, break_times: np.ndarray) -> np.ndarray:
+        """Times (s) of the check points, shape ``(C,)``, for break times ``(S + 1,)``."""
+        t0, t1 = break_times[self.segment], break_times[self.segment + 1]
+        return t0 + (self.tau + 1.0) * 0.5 * (t1 - t0)
+
     def merge(self, other: "CheckPoints") -> "CheckPoints":
         """These check points and ``other``'s, duplicates (same segment, ``tau`` and row) once."""
         seg = np.concatenate([self.segment, other.segment])
@@ -171,10 +176,9 @@ def interval_checks(problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, c
         nodes = chebyshev.nodes(n)
         tau.append((nodes[:-1, None] + inner[None, :] * np.diff(nodes)[:, None]).ravel())
         segment.append(np.full(tau[-1].size, k))
-    segment, tau = np.concatenate(segment), np.concatenate(tau)
-    t0, t1 = break_times[segment], break_times[segment + 1]
-    point, row = np.nonzero(near_rows(problem, sample(t0 + (tau + 1.0) * 0.5 * (t1 - t0)), margin))
-    return CheckPoints(segment[point], tau[point], row)
+    inside = CheckPoints(np.concatenate(segment), np.concatenate(tau), np.zeros(sum(map(len, tau)), np.int64))
+    point, row = np.nonzero(near_rows(problem, sample(inside.times(break_times)), margin))
+    return CheckPoints(inside.segment[point], inside.tau[point], row)
 
 
 def near_rows(problem: OCP, w: np.ndarray, margin: float) -> np.ndarray:

@@ -60,9 +60,7 @@ def _path_places(nlp_mesh: Mesh, break_times, node_rows, checks):
     """Times ``(R,)`` and constraint rows ``(R,)`` of an NLP's path block: node rows (row-major) then check rows."""
     node_idx, row = np.nonzero(node_rows)
     t_nodes = nlp_mesh.node_times(break_times)[node_idx]
-    t0, t1 = break_times[checks.segment], break_times[checks.segment + 1]
-    t_checks = t0 + (checks.tau + 1.0) * 0.5 * (t1 - t0)
-    return np.concatenate([t_nodes, t_checks]), np.concatenate([row, checks.row]).astype(np.int64)
+    return np.concatenate([t_nodes, checks.times(break_times)]), np.concatenate([row, checks.row]).astype(np.int64)
 
 
 def carry_multipliers(previous: Solution, nlp: NLP, break_times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,13 +107,14 @@ def carry_multipliers(previous: Solution, nlp: NLP, break_times: np.ndarray) -> 
     constraint = np.concatenate([defects, path, ordering])
 
     # bounds of the node variables: densities by node weight; boundary nodes copied
+    o_node_w = np.bincount(o_node, o_w, minlength=old_mesh.n_nodes)
+    n_node_w = np.bincount(n_node, n_w, minlength=nlp.n_nodes)
+    first = np.unique(o_node, return_index=True)[1]  # one point per old node
+    new_first = np.unique(n_node, return_index=True)[1]
+
     def node_bounds(z_old):
         old_nodes = z_old[: old_mesh.n_nodes * nw].reshape(-1, nw)
-        o_node_w = np.bincount(o_node, o_w, minlength=old_mesh.n_nodes)
-        n_node_w = np.bincount(n_node, n_w, minlength=nlp.n_nodes)
-        first = np.unique(o_node, return_index=True)[1]  # one point per old node
         density = old_nodes / o_node_w[:, None]
-        new_first = np.unique(n_node, return_index=True)[1]
         values = _interpolate_by_segment(
             o_seg[first], o_t[first], density, old_breaks, n_seg[new_first], n_t[new_first], n_tau[new_first]
         ) * n_node_w[:, None]
