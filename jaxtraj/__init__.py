@@ -1,7 +1,7 @@
 """jaxtraj: UAV trajectory planning by Chebyshev pseudospectral optimal control (JAX + IPOPT).
 
 Importing jaxtraj enables float64 in JAX (the NLP needs it) and, first of all, pins the
-CPU kernels of OpenBLAS and XLA to AVX2 so that results are the same bits on other x86-64 CPUs
+CPU kernels of OpenBLAS and XLA to AVX2, so that other x86-64 CPUs follow the same floating-point path
 (:mod:`jaxtraj._floating_point`; ``JAXTRAJ_NATIVE_FP=1`` opts out).
 """
 

@@ -98,10 +98,13 @@ def simple_guess(problem: OCP, tf: float | None = None) -> Guess:
 
     Free boundary values are replaced by the middle of their bounds (or 0). ``tf`` defaults to
     the problem's ``tf_guess``. Where we differ from the paper, and why: the paper's simple guess
-    takes ``t_f = (tf_min + tf_max) / 2``, 90 s for the UAV problem, whose flights take 2–6 s;
-    a hover of 90 s is far from every solution, and IPOPT spends its iterations (or fails)
-    shrinking it. The UAV problem's ``tf_guess`` is the straight line at half the speed limit
-    (:func:`jaxtraj.uav.uav_problem`); ``simple_guess(problem, tf=90.0)`` is the paper's guess.
+    takes ``t_f = (tf_min + tf_max) / 2``, 90 s for the UAV problem, whose flights take 2–6 s. The
+    UAV problem's ``tf_guess`` is the straight line at half the speed limit, the scale of the
+    solutions (:func:`jaxtraj.uav.uav_problem`); ``simple_guess(problem, tf=90.0)`` is the
+    paper's guess. Measured on fixed meshes (PSM 15, PSM 30, PSEM 2x15 on the six 2D worlds,
+    ``bench/results/vs_casadi_simple.md``), neither converges more reliably: 12 of 18 solves
+    with ours, 14 with the paper's; from a straight line through the obstacles the outcome is
+    decided by the iteration path for both.
     """
     tf = problem.tf_guess if tf is None else float(tf)
     x0 = _fill_free(problem.initial_state, problem.state_lower, problem.state_upper)

@@ -36,7 +36,7 @@ Where we differ from the paper's literal NLP, and why:
   ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
   implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
   criterion vanishes: from a poor guess IPOPT was measured to drive ``t_f`` to zero and stop
-  there, infeasible, after 1000 iterations (simple3, PSEM, multi-segment position guess).
+  there, infeasible, at the 1000-iteration limit (simple3, PSEM, multi-segment position guess).
   ``tf_guess``, the simple guess's final time, is twice that bound (half the speed limit).
 * **Time weight.** The criterion vanishes while the vehicle hovers at the goal, so ``t_f``
   is a flat direction of the paper's NLP: any hover appended to the manoeuvre is optimal, and
