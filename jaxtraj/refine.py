@@ -64,10 +64,11 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from . import chebyshev
+from . import _interrupt, chebyshev
 from .checks import DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
 from .error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
 from .guess import Guess, resolve_guess
+from .ipopt import IpoptIterate
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution
@@ -269,8 +270,9 @@ class Refinement:
         check: the dense path-constraint check of the last solution.
         stop_reason: ``"tolerance"`` (all three stop conditions met), ``"collision"`` (converged
             within the error tolerance, but a path row is exceeded between the nodes and no
-            check row can fix it), ``"max_iterations"``, ``"time_limit"`` or ``"max_points"``
-            (no segment can be refined further).
+            check row can fix it), ``"max_iterations"``, ``"time_limit"``, ``"max_points"``
+            (no segment can be refined further) or ``"interrupted"`` (a stop was requested:
+            Ctrl-C, :mod:`jaxtraj._interrupt`).
         success: the last solve converged, the tolerance is met and the dense check passed.
     """
 
@@ -297,6 +299,8 @@ def refine(
     settings: RefinementSettings = RefinementSettings(),
     options: Mapping[str, Any] | None = None,
     progress: Callable[[int, IterationRecord], None] | None = None,
+    *,
+    monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> Refinement:
     """Solve, evaluate the error, refine the mesh and warm-start, until ``eps_a,max <= tolerance``.
 
@@ -308,6 +312,7 @@ def refine(
         settings: tolerances and limits.
         options: IPOPT options for every solve.
         progress: called after every iteration with its index and record.
+        monitor: called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -326,7 +331,7 @@ def refine(
         guess = resolve_guess(problem, guess)
         node_rows, checks = _path_rows(problem, mesh, guess, required, settings, first=previous is None)
         warm = previous if settings.dual_warm_start else None
-        solution = solve(problem, mesh, guess, opts, warm_start=warm, node_rows=node_rows, checks=checks)
+        solution = solve(problem, mesh, guess, opts, warm_start=warm, node_rows=node_rows, checks=checks, monitor=monitor)
         report = discretisation_error(solution, settings.n_simpson)
         check = dense_check(solution, settings.dense_per_interval, -NEAR * settings.path_tolerance)
         clear = check.max_excess <= settings.path_tolerance
@@ -353,6 +358,9 @@ def refine(
         converged = solution.success and report.abs_max <= settings.tolerance
         if converged and clear:
             stop_reason = "tolerance"
+            break
+        if _interrupt.requested():
+            stop_reason = "interrupted"
             break
         grown = required.add(check.times, check.rows) if settings.check_points else required
         if converged and not _adds_rows(problem, mesh, solution, required, grown, settings):
@@ -381,7 +389,7 @@ def refine(
             stop_reason = "max_points"
             break
         mesh, guess, previous = new_mesh, Guess.from_solution(solution), solution
-    if stop_reason != "tolerance" and solution.success and report.abs_max <= settings.tolerance and not clear:
+    if stop_reason not in ("tolerance", "interrupted") and solution.success and report.abs_max <= settings.tolerance and not clear:
         stop_reason = "collision"
     return Refinement(solution, report, history, check, stop_reason)
 

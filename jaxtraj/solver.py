@@ -5,18 +5,18 @@ from __future__ import annotations
 import time
 import weakref
 from dataclasses import replace
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from .checks import CheckPoints
 from .guess import Guess, resolve_guess
-from .ipopt import run_ipopt
+from .ipopt import IpoptIterate, check_options, run_ipopt
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution, Timings, compute_metrics, dense_times
 from .nodes import BlockPatterns, block_patterns
-from .transcription import NLP, transcribe
+from .transcription import NLP, check_size, transcribe
 from .warmstart import carry_multipliers
 
 __all__ = ["solve", "build_nlp", "initial_point"]
@@ -72,6 +72,7 @@ def solve(
     warm_start: Solution | None = None,
     node_rows: np.ndarray | None = None,
     checks: CheckPoints | None = None,
+    monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> Solution:
     """Solve ``problem`` on a fixed ``mesh`` with IPOPT.
 
@@ -86,14 +87,22 @@ def solve(
             (:func:`~jaxtraj.warmstart.carry_multipliers`, with ``warm_start_init_point``).
         node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
         checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).
+        monitor: called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`).
 
     Returns:
         A :class:`~jaxtraj.solution.Solution`. ``success`` is true only when IPOPT
         reports ``Solve_Succeeded``; otherwise ``status`` and ``message`` say what happened.
         ``timings.compile_s`` is the JIT compilation (or cache load) of the node kernels,
         paid once per problem, plus the first evaluation of the kernels.
+
+    Raises:
+        OptionError: an IPOPT option IPOPT does not accept, before any work.
+        ValueError: a mesh too large for memory (:func:`~jaxtraj.transcription.check_size`).
     """
     start = time.perf_counter()
+    options = check_options(options)
+    check_size(problem, mesh, path_rows=None if node_rows is None else int(np.sum(node_rows)),
+               check_rows=0 if checks is None else len(checks))  # fmt: skip
     guess = resolve_guess(problem, guess)
     # first use of a problem: pattern detection compiles the node kernels
     patterns, compile_s = _patterns(problem)
@@ -106,7 +115,7 @@ def solve(
     multipliers = None
     if warm_start is not None:
         multipliers = carry_multipliers(warm_start, nlp, nlp.mesh.break_fractions() * guess.tf)
-    result = run_ipopt(nlp, z0, options, multipliers=multipliers)
+    result = run_ipopt(nlp, z0, options, multipliers=multipliers, monitor=monitor)
     states, controls, breaks = nlp.unpack(result.z)
     defects = nlp.defects(result.z)
     partial = Solution(
