@@ -31,14 +31,27 @@ __all__ = ["OCP"]
 NodeFunction = Callable[[jax.Array, jax.Array, Any], jax.Array]
 
 
-def _vector(name: str, value, size: int, fill: float) -> np.ndarray:
+def _vector(name: str, value, size: int, fill: float, *, nan_ok: bool = False) -> np.ndarray:
+    """``value`` as a read-only float vector of ``size`` (``fill`` when ``None``); NaN only where
+    ``nan_ok`` (boundary values, where it means free)."""
     if value is None:
         return np.full(size, fill)
-    arr = np.array(value, dtype=float).reshape(-1)
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
     if arr.shape != (size,):
         raise ValueError(f"{name} must have {size} entries, got shape {np.shape(value)}")
+    if not nan_ok and np.isnan(arr).any():
+        raise ValueError(f"{name} has NaN at index {np.flatnonzero(np.isnan(arr)).tolist()} (use +-inf for no bound)")
     arr.setflags(write=False)
     return arr
+
+
+def _count(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
 
 
 def _power_of_two(x: np.ndarray) -> np.ndarray:
@@ -99,9 +112,7 @@ class OCP:
     n_path: int = field(init=False)
 
     def __post_init__(self) -> None:
-        nx, nu = int(self.n_states), int(self.n_controls)
-        if nx < 1 or nu < 0:
-            raise ValueError(f"n_states must be >= 1 and n_controls >= 0, got {nx}, {nu}")
+        nx, nu = _count("n_states", self.n_states, 1), _count("n_controls", self.n_controls, 0)
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
         set_("n_states", nx)
         set_("n_controls", nu)
@@ -115,7 +126,7 @@ class OCP:
             ("initial_control", nu, np.nan),
             ("final_control", nu, np.nan),
         ):
-            set_(name, _vector(name, getattr(self, name), size, fill))
+            set_(name, _vector(name, getattr(self, name), size, fill, nan_ok=np.isnan(fill)))
         for lo, hi in (("state_lower", "state_upper"), ("control_lower", "control_upper")):
             bad = np.flatnonzero(getattr(self, lo) > getattr(self, hi))
             if bad.size:
@@ -127,12 +138,17 @@ class OCP:
             ("final_control", self.control_lower, self.control_upper),
         ):
             v = getattr(self, name)
+            if np.isinf(v).any():
+                raise ValueError(f"{name} must be finite where given (NaN = free), got {v.tolist()}")
             bad = np.flatnonzero(~np.isnan(v) & ((v < lo) | (v > hi)))
             if bad.size:
                 raise ValueError(f"{name} lies outside its bounds at index {bad.tolist()}: {v[bad].tolist()}")
-        tf_min, tf_max = (float(b) for b in self.tf_bounds)
-        if not (0.0 <= tf_min <= tf_max) or np.isnan(tf_max):
-            raise ValueError(f"tf_bounds must satisfy 0 <= tf_min <= tf_max, got {self.tf_bounds}")
+        try:
+            tf_min, tf_max = (float(b) for b in self.tf_bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"tf_bounds must be a pair (tf_min, tf_max) of seconds, got {self.tf_bounds!r}") from None
+        if not (0.0 <= tf_min <= tf_max and tf_max > 0.0):
+            raise ValueError(f"tf_bounds must satisfy 0 <= tf_min <= tf_max and tf_max > 0, got {self.tf_bounds}")
         set_("tf_bounds", (tf_min, tf_max))
         if self.tf_guess is None:
             tf_guess = 0.5 * (tf_min + tf_max) if np.isfinite(tf_max) else max(2.0 * tf_min, 1.0)

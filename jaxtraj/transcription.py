@@ -224,6 +224,41 @@ class NLP:
             self.hessian(z_hat, np.zeros(self.n_constraints), 1.0)
 
 
+#: memory budget of one NLP (bytes), checked before anything is built (:func:`check_size`)
+MAX_NLP_BYTES = 2 * 2**30
+
+
+def nlp_bytes(problem: OCP, mesh: Mesh, *, path_rows: int | None = None, check_rows: int = 0) -> int:
+    """Estimated memory (bytes) of solving ``problem`` on ``mesh``, before anything is built.
+
+    The dominant terms: the linear solver's fill of each segment's KKT block, which the dense
+    differentiation matrix makes dense, ``8 (N_k n_w)^2`` per segment of ``N_k`` points, and the
+    Jacobian triplets (16 bytes per nonzero): ``n_x N_k (N_k - 1)`` differentiation entries per
+    segment, ``n_x n_w`` per collocation point, and at most ``n_w`` per node path row (``path_rows``;
+    default every row at every node) and ``n_w`` per node of its segment for each check row.
+    """
+    nx, nw = problem.n_states, problem.n_states + problem.n_controls
+    rows = problem.n_path * mesh.n_nodes if path_rows is None else path_rows
+    jacobian = sum(nx * n * (n - 1) + n * nx * nw for n in mesh.points)
+    jacobian += rows * nw + check_rows * nw * max(mesh.points)
+    factor = sum((n * nw) ** 2 for n in mesh.points)
+    return 8 * factor + 16 * jacobian
+
+
+def check_size(problem: OCP, mesh: Mesh, *, path_rows: int | None = None, check_rows: int = 0) -> None:
+    """Raise ``ValueError`` when :func:`nlp_bytes` exceeds :data:`MAX_NLP_BYTES`, naming the mesh
+    and the path rows, before any work (a 100 000-point segment would otherwise run for a minute
+    and die allocating 75 GiB)."""
+    need = nlp_bytes(problem, mesh, path_rows=path_rows, check_rows=check_rows)
+    if need > MAX_NLP_BYTES:
+        rows = problem.n_path * mesh.n_nodes if path_rows is None else path_rows
+        raise ValueError(
+            f"the NLP would need about {need / 2**30:.3g} GiB (limit {MAX_NLP_BYTES / 2**30:g} GiB): "
+            f"{mesh.n_segments} segment(s) of up to {max(mesh.points)} points, {rows + check_rows} path rows "
+            f"({problem.n_path} per node); use fewer points per segment (more segments) or fewer obstacles"
+        )
+
+
 def transcribe(
     problem: OCP,
     mesh: Mesh,
@@ -244,6 +279,8 @@ def transcribe(
         node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
         checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).
     """
+    check_size(problem, mesh, path_rows=None if node_rows is None else int(np.sum(node_rows)),
+               check_rows=0 if checks is None else len(checks))  # fmt: skip
     if not 0.0 <= min_fraction * mesh.n_segments < 1.0:
         raise ValueError(f"min_fraction must be in [0, 1/S) for S = {mesh.n_segments} segments, got {min_fraction}")
     if node_rows is None:
