@@ -56,7 +56,7 @@ from .ocp import OCP
 from .quadrotor import CRAZYFLIE, Crazyflie
 from .worlds import World
 
-__all__ = ["uav_problem", "clearance", "quaternion_norm_error", "DEFAULT_TIME_WEIGHT", "CLEARANCE_TOLERANCE"]
+__all__ = ["uav_problem", "clearance", "keep_out_excess", "quaternion_norm_error", "DEFAULT_TIME_WEIGHT", "CLEARANCE_TOLERANCE"]
 
 #: ``rho`` of the objective ``J + rho t_f`` (criterion units per second); see the module docstring
 DEFAULT_TIME_WEIGHT = 0.05
@@ -107,7 +107,14 @@ def uav_problem(
         literal_quaternion_norm: build the paper's literal NLP instead (``|q| = 1`` at every
             node and the bounds ``q_w <= 1``, ``|q_i| <= 1``); it is infeasible for any
             flight that needs to tilt (see the module docstring).
+
+    Raises:
+        WorldError: the start or goal lies within the keep-out radius of an obstacle
+            (:meth:`~jaxtraj.worlds.World.check_endpoints`): every trajectory would violate an
+            obstacle row at its fixed end, and IPOPT would grind to "infeasible" instead.
+            The shipped 3D worlds do so today (their obstacle model is the 3D-worlds issue).
     """
+    world.check_endpoints()
     hover_u = quadrotor.hover_control(model)
     params = {
         **model.as_arrays(),
@@ -171,6 +178,20 @@ def clearance(world: World, positions) -> np.ndarray:
         return np.full(len(p), np.inf)
     distance, _ = cKDTree(world.obstacle_centres).query(p)
     return distance - world.keep_out_radius
+
+
+def keep_out_excess(world: World, positions) -> np.ndarray:
+    """Summed depth (m) inside keep-out zones of positions ``(K, 3)``:
+    ``sum_o max(0, r_keep - d_o)``, with ``d_o`` as in :func:`clearance`. Returns ``(K,)``.
+    Only the obstacles within ``r_keep`` of each position are visited (k-d trees), so it costs
+    no ``K x n`` arrays."""
+    p = np.atleast_2d(np.asarray(positions, dtype=float))[:, : world.dimension]
+    out = np.zeros(len(p))
+    if len(world.obstacle_centres) == 0:
+        return out
+    pairs = cKDTree(p).sparse_distance_matrix(cKDTree(world.obstacle_centres), world.keep_out_radius, output_type="ndarray")
+    np.add.at(out, pairs["i"], world.keep_out_radius - pairs["v"])
+    return out
 
 
 def quaternion_norm_error(states) -> float:

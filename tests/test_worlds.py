@@ -55,8 +55,8 @@ def test_unknown_world_names_the_choices():
         (lambda d: d.update(start=[99, 0]), "'start' has cells outside the grid"),
         (lambda d: d.update(start=[2, 2]), "start cell \\[2, 2\\] is blocked"),
         (lambda d: d["metric"].update(keep_out_radius_m=1.0), "keep_out_radius_m"),
-        (lambda d: d.update(cell_size_m=-1), "'cell_size_m' must be positive"),
-        (lambda d: d["metric"].pop("position_bounds_m"), "missing field 'position_bounds_m'"),
+        (lambda d: d.update(cell_size_m=-1), "'cell_size_m' must be a finite positive number"),
+        (lambda d: d["metric"].pop("position_bounds_m"), "missing field 'metric.position_bounds_m'"),
     ],
 )
 def test_malformed_world_raises_naming_the_problem(mutate, message):

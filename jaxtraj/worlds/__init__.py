@@ -14,8 +14,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 __all__ = ["World", "WorldError", "available_worlds", "load_world", "world_from_dict"]
+
+
+#: the grid's values: free, blocked, start marker (free), goal marker (free)
+GRID_VALUES = (0, 1, 2, 3)
 
 
 class WorldError(ValueError):
@@ -80,6 +85,21 @@ class World:
         """Fractional cell coordinates of metric points (..., dimension)."""
         return (np.asarray(points, dtype=float)[..., : self.dimension] - self.origin) / self.cell_size
 
+    def check_endpoints(self) -> None:
+        """Raise :class:`WorldError` when the start or goal lies within the keep-out radius of an
+        obstacle: no trajectory from or to it can keep the clearance the optimiser imposes."""
+        if len(self.obstacle_centres) == 0:
+            return
+        tree = cKDTree(self.obstacle_centres)
+        for label, point in (("start", self.start), ("goal", self.goal)):
+            distance, nearest = tree.query(point[: self.dimension])
+            if distance < self.keep_out_radius:
+                raise WorldError(
+                    f"world {self.name}: {label} {np.round(point, 6).tolist()} lies within the keep-out radius "
+                    f"{self.keep_out_radius:.3g} m of the obstacle at cell {self.obstacle_cells[nearest].tolist()} "
+                    f"({distance:.3g} m from its centre): no trajectory can start or end there"
+                )
+
     def with_altitude(self, points_xy) -> np.ndarray:
         """3D points from metric points of the world's dimension (2D worlds get the flight altitude)."""
         p = np.atleast_2d(np.asarray(points_xy, dtype=float))
@@ -88,80 +108,154 @@ class World:
         return np.column_stack([p, np.full(len(p), self.flight_altitude)])
 
 
-def _get(data: dict, key: str, where: str) -> Any:
+def _get(data: dict, key: str, where: str, section: str = "") -> Any:
     if key not in data:
-        raise WorldError(f"world {where}: missing field {key!r}")
+        raise WorldError(f"world {where}: missing field {section + key!r}")
     return data[key]
+
+
+def _number(value: Any, label: str, where: str, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """A finite JSON number (not a bool, a string or a list), or a WorldError naming ``label``."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+    ok = ok and not (positive and value <= 0) and not (nonnegative and value < 0)
+    if not ok:
+        kind = "positive" if positive else "non-negative" if nonnegative else ""
+        raise WorldError(f"world {where}: {label!r} must be a finite {kind + ' ' if kind else ''}number, got {value!r}")
+    return float(value)
+
+
+def _numbers(value: Any, label: str, where: str, size: int) -> np.ndarray:
+    """``size`` finite JSON numbers, or a WorldError naming ``label``."""
+    if not isinstance(value, list) or len(value) != size:
+        raise WorldError(f"world {where}: {label!r} must be a list of {size} numbers, got {value!r}")
+    return np.array([_number(v, label, where) for v in value])
+
+
+def _integers(value: Any, label: str, where: str) -> np.ndarray:
+    """A rectangular array of integral JSON numbers (ints, or floats with no fraction)."""
+    try:
+        arr = np.asarray(value)
+    except ValueError:
+        arr = None
+    if arr is None or arr.dtype.kind not in "iuf" or (arr.dtype.kind == "f" and not np.all(np.isfinite(arr))):
+        raise WorldError(f"world {where}: {label!r} must be a rectangular array of integers")
+    if arr.dtype.kind == "f":
+        if np.any(arr != np.round(arr)):
+            raise WorldError(f"world {where}: {label!r} has fractional entries; cells are integer indices")
+        arr = arr.astype(np.int64)
+    return arr.astype(np.int64, copy=False)
 
 
 def world_from_dict(data: dict, where: str = "<dict>") -> World:
     """Validate a world's JSON content and build the :class:`World`.
+
+    Every field is checked, and the error names it: types (numbers are finite JSON numbers,
+    cells integer indices inside the grid, grid values 0 free, 1 blocked, 2 and 3 the start and
+    goal markers), and meaning: the metric start and goal are the start and goal cells in metres
+    (at the flight altitude in 2D), distinct, inside the position bounds and outside every
+    obstacle. (Outside every keep-out zone too is what a trajectory needs; the optimiser's
+    problem checks it, :meth:`World.check_endpoints`, as the shipped 3D worlds' endpoints lie
+    within the keep-out radius of a neighbouring cell while a grid path still exists.)
 
     Raises:
         WorldError: naming the missing or inconsistent field.
     """
     if not isinstance(data, dict):
         raise WorldError(f"world {where}: expected a JSON object, got {type(data).__name__}")
-    name = str(_get(data, "name", where))
+    name = _get(data, "name", where)
+    if not isinstance(name, str) or not name:
+        raise WorldError(f"world {where}: 'name' must be a non-empty string, got {name!r}")
     dim = _get(data, "dimension", where)
-    if dim not in (2, 3):
+    if isinstance(dim, bool) or dim not in (2, 3):
         raise WorldError(f"world {where}: 'dimension' must be 2 or 3, got {dim!r}")
-    try:
-        grid = np.asarray(_get(data, "grid", where), dtype=int)
-    except (TypeError, ValueError) as exc:
-        raise WorldError(f"world {where}: 'grid' is not a rectangular array of integers ({exc})") from None
+    dim = int(dim)
+    shape = _get(data, "grid_shape", where)
+    if (not isinstance(shape, list) or len(shape) != dim
+            or not all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in shape)):  # fmt: skip
+        raise WorldError(f"world {where}: 'grid_shape' must be a list of {dim} positive integers, got {shape!r}")
+    grid = _integers(_get(data, "grid", where), "grid", where)
     if grid.ndim != dim:
         raise WorldError(f"world {where}: 'grid' has {grid.ndim} dimensions, 'dimension' says {dim}")
-    shape = list(_get(data, "grid_shape", where))
     if list(grid.shape) != shape:
         raise WorldError(f"world {where}: 'grid' has shape {list(grid.shape)}, 'grid_shape' says {shape}")
+    values = np.unique(grid)
+    if not np.isin(values, GRID_VALUES).all():
+        raise WorldError(f"world {where}: 'grid' values must be 0 (free), 1 (blocked), 2 (start) or 3 (goal), "
+                         f"got {sorted(set(values.tolist()) - set(GRID_VALUES))}")  # fmt: skip
     metric = _get(data, "metric", where)
-    cell_size = float(_get(data, "cell_size_m", where))
-    if not cell_size > 0:
-        raise WorldError(f"world {where}: 'cell_size_m' must be positive, got {cell_size}")
-    origin = np.asarray(_get(data, "origin_m", where), dtype=float)
-    if origin.shape != (dim,):
-        raise WorldError(f"world {where}: 'origin_m' must have {dim} entries, got {origin.tolist()}")
+    if not isinstance(metric, dict):
+        raise WorldError(f"world {where}: 'metric' must be a JSON object, got {type(metric).__name__}")
+    cell_size = _number(_get(data, "cell_size_m", where), "cell_size_m", where, positive=True)
+    origin = _numbers(_get(data, "origin_m", where), "origin_m", where, dim)
 
     def cells(key: str, allow_empty: bool = False) -> np.ndarray:
-        try:
-            arr = np.asarray(_get(data, key, where), dtype=int).reshape(-1, dim)
-        except (TypeError, ValueError):
-            raise WorldError(f"world {where}: {key!r} must be a list of {dim}-component cells") from None
-        if arr.size == 0 and not allow_empty:
-            raise WorldError(f"world {where}: {key!r} is empty")
+        arr = _integers(_get(data, key, where), key, where)
+        if arr.size == 0 and allow_empty:
+            return np.zeros((0, dim), dtype=np.int64)
+        if arr.size == 0 or arr.shape[-1] != dim or arr.ndim > 2:
+            raise WorldError(f"world {where}: {key!r} must be a non-empty list of {dim}-component cells")
+        arr = arr.reshape(-1, dim)
         if np.any(arr < 0) or np.any(arr >= np.asarray(grid.shape)):
             raise WorldError(f"world {where}: {key!r} has cells outside the grid {list(grid.shape)}")
         return arr
 
-    start_cell = cells("start")[0]
-    goal_cell = cells("goal")[0]
-    for label, cell in (("start", start_cell), ("goal", goal_cell)):
+    def one_cell(key: str) -> np.ndarray:
+        arr = cells(key)
+        if len(arr) != 1:
+            raise WorldError(f"world {where}: {key!r} must be one cell, got {len(arr)}")
+        return arr[0]
+
+    start_cell, goal_cell = one_cell("start"), one_cell("goal")
+    if np.array_equal(start_cell, goal_cell):
+        raise WorldError(f"world {where}: 'start' and 'goal' are the same cell {start_cell.tolist()}")
+    for label, cell, marker in (("start", start_cell, 2), ("goal", goal_cell, 3)):
         if grid[tuple(cell)] == 1:
             raise WorldError(f"world {where}: {label} cell {cell.tolist()} is blocked")
+        stray = np.argwhere(grid == marker)
+        stray = stray[np.any(stray != cell, axis=1)]
+        if len(stray):
+            raise WorldError(f"world {where}: 'grid' has the {label} marker {marker} at {stray[0].tolist()}, "
+                             f"not at the {label} cell {cell.tolist()}")  # fmt: skip
     obstacle_cells = np.unique(cells("obstacles", allow_empty=True), axis=0)
-    start = np.asarray(_get(metric, "start_m", where + " metric"), dtype=float)
-    goal = np.asarray(_get(metric, "goal_m", where + " metric"), dtype=float)
-    for key, value in (("start_m", start), ("goal_m", goal)):
-        if value.shape != (3,):
-            raise WorldError(f"world {where}: metric.{key} must have 3 entries, got {value.tolist()}")
-    bounds_d = _get(metric, "position_bounds_m", where + " metric")
-    try:
-        bounds = np.array([bounds_d[a] for a in "xyz"], dtype=float)
-    except (KeyError, TypeError) as exc:
-        raise WorldError(f"world {where}: metric.position_bounds_m needs x, y, z pairs ({exc})") from None
-    if bounds.shape != (3, 2) or np.any(bounds[:, 0] >= bounds[:, 1]):
+    if dim == 2:
+        altitude = _number(_get(metric, "flight_altitude_m", where, "metric."), "metric.flight_altitude_m", where)
+    else:
+        altitude = None
+    start = _numbers(_get(metric, "start_m", where, "metric."), "metric.start_m", where, 3)
+    goal = _numbers(_get(metric, "goal_m", where, "metric."), "metric.goal_m", where, 3)
+    for key, point, cell in (("start_m", start, start_cell), ("goal_m", goal, goal_cell)):
+        expected = cell * cell_size + origin
+        if dim == 2:
+            expected = np.append(expected, altitude)
+        if not np.allclose(point, expected, rtol=0.0, atol=1e-6 * cell_size):
+            raise WorldError(f"world {where}: metric.{key} {point.tolist()} is not the {key[:-2]} cell "
+                             f"{cell.tolist()} in metres {np.round(expected, 9).tolist()}")  # fmt: skip
+    bounds_d = _get(metric, "position_bounds_m", where, "metric.")
+    if not isinstance(bounds_d, dict):
+        raise WorldError(f"world {where}: 'metric.position_bounds_m' must be an object with x, y, z pairs")
+    bounds = np.array([_numbers(_get(bounds_d, a, where, "metric.position_bounds_m."), f"metric.position_bounds_m.{a}",
+                                where, 2) for a in "xyz"])  # fmt: skip
+    if np.any(bounds[:, 0] >= bounds[:, 1]):
         raise WorldError(f"world {where}: metric.position_bounds_m must be increasing pairs, got {bounds.tolist()}")
-    radius = float(_get(metric, "obstacle_radius_m", where + " metric"))
-    safe = float(_get(metric, "uav_safe_radius_m", where + " metric"))
-    keep_out = float(_get(metric, "keep_out_radius_m", where + " metric"))
+    radius = _number(_get(metric, "obstacle_radius_m", where, "metric."), "metric.obstacle_radius_m", where, positive=True)
+    safe = _number(_get(metric, "uav_safe_radius_m", where, "metric."), "metric.uav_safe_radius_m", where, nonnegative=True)
+    keep_out = _number(_get(metric, "keep_out_radius_m", where, "metric."), "metric.keep_out_radius_m", where)
     if not np.isclose(keep_out, radius + safe):
         raise WorldError(f"world {where}: keep_out_radius_m {keep_out} != obstacle_radius_m + uav_safe_radius_m")
     centres = obstacle_cells * cell_size + origin
     for label, point in (("start", start), ("goal", goal)):
         if np.any(point < bounds[:, 0]) or np.any(point > bounds[:, 1]):
             raise WorldError(f"world {where}: {label} {point.tolist()} lies outside the position bounds")
-    altitude = float(metric["flight_altitude_m"]) if dim == 2 else None
+        if len(centres):
+            distance, nearest = cKDTree(centres).query(point[:dim])
+            if distance < radius:
+                raise WorldError(
+                    f"world {where}: {label} {point.tolist()} lies inside the obstacle at cell "
+                    f"{obstacle_cells[nearest].tolist()} ({distance:.3g} m from its centre, radius {radius:.3g} m)"
+                )
+    notes = data.get("notes", [])
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise WorldError(f"world {where}: 'notes' must be a list of strings")
     return World(
         name=name,
         dimension=dim,
@@ -181,7 +275,7 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
         position_bounds=bounds,
         lazy_theta_path_cells=cells("lazy_theta_path"),
         astar_path_cells=cells("astar_path"),
-        notes=tuple(data.get("notes", ())),
+        notes=tuple(notes),
     )
 
 
@@ -201,7 +295,13 @@ def load_world(name_or_path: str | Path) -> World:
             raise WorldError(f"unknown world {text!r}: not a built-in world ({', '.join(available_worlds())}) nor a JSON file")
         source, where = path, str(path)
     try:
-        data = json.loads(source.read_text())
+        data = json.loads(source.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise WorldError(f"world {where}: not UTF-8 text (byte {exc.start}); a world file is JSON") from None
+    except OSError as exc:
+        raise WorldError(f"world {where}: cannot read the file ({exc.strerror})") from None
     except json.JSONDecodeError as exc:
         raise WorldError(f"world {where}: invalid JSON ({exc})") from None
+    except RecursionError:
+        raise WorldError(f"world {where}: invalid JSON (nested too deeply)") from None
     return world_from_dict(data, where)
