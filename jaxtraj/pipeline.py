@@ -32,15 +32,18 @@ import numpy as np
 
 from .guess import Guess, constrain, simple_guess
 from .levels import LEVELS, check_level, path_guess, waypoint_times
-from .mesh import Mesh
+from .ipopt import IpoptIterate, check_options
+from .mesh import MIN_POINTS, Mesh
+from .ocp import OCP
 from .planning import Path, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
-from .refine import IterationRecord, Refinement, RefinementSettings, refine
+from .refine import METHODS, IterationRecord, Refinement, RefinementSettings, refine
 from .solution import bound_excess, dense_times
-from .uav import DEFAULT_TIME_WEIGHT, clearance, uav_problem
+from .transcription import check_size
+from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
 from .worlds import World
 
-__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
+__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "check_plan", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
 
 GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
@@ -131,13 +134,7 @@ def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
     weights = err.sample_weights
     state_excess = bound_excess(err.sample_states, prob.state_lower, prob.state_upper).sum(axis=1)
     control_excess = bound_excess(err.sample_controls, prob.control_lower, prob.control_upper).sum(axis=1)
-    if len(world.obstacle_centres):
-        d = np.linalg.norm(
-            err.sample_states[:, None, : world.dimension] - world.obstacle_centres[None], axis=2
-        )
-        obstacle_excess = np.maximum(world.keep_out_radius - d, 0.0).sum(axis=1)
-    else:
-        obstacle_excess = np.zeros_like(weights)
+    obstacle_excess = keep_out_excess(world, err.sample_states[:, :3])
     t_dense = dense_times(sol.mesh, sol.break_times, REPORT_PER_INTERVAL)
     gap = clearance(world, sol.state(t_dense)[:, :3])
     closest = int(np.argmin(gap))
@@ -155,6 +152,39 @@ def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
     }
 
 
+def check_plan(
+    world: World,
+    method: str,
+    guess: str,
+    init: str,
+    control: bool,
+    settings: RefinementSettings,
+    points: int | None,
+    model: Crazyflie,
+    options: Mapping[str, Any] | None,
+    *,
+    time_weight: float,
+) -> tuple[OCP, dict[str, Any], int]:
+    """Check :func:`plan_trajectory`'s arguments before any work; returns the problem, the typed
+    IPOPT options and the points of the first mesh. Raises as :func:`plan_trajectory` does
+    before its path search (``ValueError`` naming the argument)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if init not in INITS:
+        raise ValueError(f"init must be one of {INITS}, got {init!r}")
+    if method == "psm" and init == "multi":
+        raise ValueError("PSM solves a single segment; use init='single' or method='psem'")
+    if points is not None and (isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS):
+        raise ValueError(f"points must be an integer >= {MIN_POINTS} (or None: settings.min_points), got {points!r}")
+    check_guess(guess, control)
+    typed = check_options(options)
+    problem = uav_problem(world, model, time_weight=time_weight)
+    n_points = settings.min_points if points is None else int(points)
+    # the first NLP at its largest: every obstacle at every node and interval check point
+    check_size(problem, Mesh.single(n_points), check_rows=problem.n_path * settings.interval_checks * (n_points - 1))
+    return problem, typed, n_points
+
+
 def plan_trajectory(
     world: World,
     method: str = "psem",
@@ -170,6 +200,7 @@ def plan_trajectory(
     progress: Callable[[int, IterationRecord], None] | None = None,
     *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
+    monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> PlanResult:
     """Plan, guess and refine a trajectory for ``world``.
 
@@ -188,18 +219,25 @@ def plan_trajectory(
         progress: called after each refinement iteration.
         time_weight: ``rho`` of the objective ``J + rho t_f`` (:func:`jaxtraj.uav.uav_problem`);
             0 solves the paper's problem exactly.
+        monitor: called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`).
+
+    Raises:
+        ValueError: a bad argument, an IPOPT option IPOPT rejects (:class:`~jaxtraj.ipopt.OptionError`),
+            a start or goal within an obstacle's keep-out radius (:class:`~jaxtraj.worlds.WorldError`)
+            or an NLP too large for memory; all before the path is planned.
+        PlanningError: no grid path from the start to the goal.
     """
-    if method == "psm" and init == "multi":
-        raise ValueError("PSM solves a single segment; use init='single' or method='psem'")
     start = time.perf_counter()
+    problem, options, n_points = check_plan(world, method, guess, init, control, settings, points, model, options,
+                                            time_weight=time_weight)  # fmt: skip
+    t_path = time.perf_counter()
     path = plan(world, "lazy-theta", clearance=clearance_path)
-    path_s = time.perf_counter() - start
+    path_s = time.perf_counter() - t_path
     t0 = time.perf_counter()
-    problem = uav_problem(world, model, time_weight=time_weight)
     first_guess = make_guess(guess, world, path, problem, model, control, constraints)
-    mesh = initial_mesh(path, init, points or settings.min_points, model)
+    mesh = initial_mesh(path, init, n_points, model)
     guess_s = time.perf_counter() - t0
-    refinement = refine(problem, mesh, first_guess, method, settings, options, progress)
+    refinement = refine(problem, mesh, first_guess, method, settings, options, progress, monitor=monitor)
     timing = {
         "path_s": path_s,
         "guess_s": guess_s,

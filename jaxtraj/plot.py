@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
+from .output import save_figure  # noqa: E402
 from .solution import Solution, dense_times  # noqa: E402
 from .worlds import World  # noqa: E402
 
@@ -18,11 +19,10 @@ __all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_t
 
 
 def _save(fig, out: str | Path, dpi: int = 120) -> Path:
-    target = Path(out)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(target, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    return target
+    try:
+        return save_figure(fig, out, dpi=dpi, bbox_inches="tight")
+    finally:
+        plt.close(fig)
 
 
 def draw_world(ax, world: World, grid: bool = True) -> None:

@@ -22,6 +22,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from . import _interrupt
+from .output import write_text
 from .pipeline import PlanResult, check_guess, plan_trajectory
 from .refine import RefinementSettings
 from .uav import DEFAULT_TIME_WEIGHT
@@ -136,10 +138,13 @@ def run_grid(
     time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> tuple[list[dict], list[PlanResult | None]]:
     """:func:`run_config` for each cell (worlds loaded once); ``progress(row)`` after each.
-    Returns the rows and the results, in the order of ``configs``."""
+    Returns the rows and the results, in the order of ``configs``; after a requested stop
+    (Ctrl-C, :mod:`jaxtraj._interrupt`) the cells run so far, the last one ``interrupted``."""
     worlds: dict[str, World] = {}
     rows, results = [], []
     for config in configs:
+        if _interrupt.requested():
+            break
         if config.world not in worlds:
             worlds[config.world] = load_world(config.world)
         row, result = run_config(config, settings, worlds[config.world], time_weight=time_weight)
@@ -172,7 +177,6 @@ def write_csv(rows: Sequence[dict], path: Path | None = None, columns: Sequence[
     writer.writeheader()
     writer.writerows(rows)
     if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(buffer.getvalue())
+        write_text(path, buffer.getvalue())
     return buffer.getvalue()
 

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..worlds import World
 from .grid import NEIGHBOURHOODS, GridMap, PlanningError
@@ -35,7 +36,8 @@ class Path:
         waypoints_m: ``(K, 3)`` metres (2D worlds at the flight altitude), with the exact
             metric start and goal as first and last points.
         length_m: polyline length in metres (of ``waypoints_m``).
-        expansions: vertex expansions of the search; time_s: planning wall time.
+        expansions: vertex expansions of the search; time_s: wall time of the whole
+            :func:`plan` call (grid set-up, search and the clearance measure).
         min_clearance_m: smallest distance of any leg from an obstacle centre minus the
             keep-out radius (negative: the leg enters a keep-out disc/sphere).
     """
@@ -67,14 +69,29 @@ class Path:
 
 
 def segment_clearance(points: np.ndarray, centres: np.ndarray, radius: float) -> float:
-    """Smallest distance from the polyline ``points`` ``(K, d)`` to ``centres`` ``(n, d)``, minus ``radius``."""
+    """Smallest distance from the polyline ``points`` ``(K, d)`` to ``centres`` ``(n, d)``, minus ``radius``.
+
+    Exact, without all-pairs arrays (a 2000 x 2000 maze has millions of centres): a k-d tree
+    bounds each leg's distance by its nearer endpoint's nearest centre, and only the centres
+    within that bound of the leg are measured.
+    """
     if len(centres) == 0:
         return float("inf")
-    a, b = points[:-1, None, :], points[1:, None, :]
-    ab = b - a
-    t = np.clip(np.sum((centres[None] - a) * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-300), 0.0, 1.0)
-    nearest = a + t[..., None] * ab
-    return float(np.linalg.norm(nearest - centres[None], axis=2).min() - radius)
+    points = np.asarray(points, dtype=float)
+    tree = cKDTree(centres)
+    ends, _ = tree.query(points)
+    a, b = points[:-1], points[1:]
+    half = 0.5 * np.linalg.norm(b - a, axis=1)
+    reach = half + np.minimum(ends[:-1], ends[1:]) * (1.0 + 1e-12) + 1e-12
+    best = float(ends.min())
+    for k, near in enumerate(tree.query_ball_point(0.5 * (a + b), reach)):
+        if not near:
+            continue
+        c = centres[near]
+        ab = b[k] - a[k]
+        t = np.clip((c - a[k]) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(a[k] + t[:, None] * ab - c, axis=1).min()))
+    return best - radius
 
 
 def plan(
@@ -117,6 +134,7 @@ def plan(
     waypoints_m = world.with_altitude(world.cells_to_metres(result.cells))
     waypoints_m[0], waypoints_m[-1] = world.start, world.goal
     dim = world.dimension
+    min_clearance = segment_clearance(waypoints_m[:, :dim], world.obstacle_centres, world.keep_out_radius)
     return Path(
         world=world.name,
         algorithm=algorithm,
@@ -127,5 +145,5 @@ def plan(
         length_m=float(np.linalg.norm(np.diff(waypoints_m, axis=0), axis=1).sum()),
         expansions=result.expansions,
         time_s=time.perf_counter() - t0,
-        min_clearance_m=segment_clearance(waypoints_m[:, :dim], world.obstacle_centres, world.keep_out_radius),
+        min_clearance_m=min_clearance,
     )
