@@ -1,49 +1,59 @@
 """jaxtraj: UAV trajectory planning by Chebyshev pseudospectral optimal control (JAX + IPOPT).
 
-Importing jaxtraj enables float64 in JAX (the NLP needs it) and, first of all, pins the
-CPU kernels of OpenBLAS and XLA to AVX2, so that other x86-64 CPUs follow the same floating-point path
-(:mod:`jaxtraj._floating_point`; ``JAXTRAJ_NATIVE_FP=1`` opts out).
+Importing jaxtraj pins the CPU kernels of OpenBLAS and XLA to AVX2, so that other x86-64 CPUs
+follow the same floating-point path (:mod:`jaxtraj._floating_point`; ``JAXTRAJ_NATIVE_FP=1``
+opts out), and enables float64 in JAX (the NLP needs it): through ``JAX_ENABLE_X64`` before JAX
+loads, or JAX's config where JAX is loaded already.
+
+The names below load their modules on first use, so that ``import jaxtraj`` and the command
+line's answers to bad input do not wait for JAX (about 2 s).
 """
+
+import importlib as _importlib
+import os as _os
+import sys as _sys
 
 from ._floating_point import pin_floating_point
 
 pin_floating_point()
+_os.environ["JAX_ENABLE_X64"] = "1"
+if "jax" in _sys.modules:
+    _sys.modules["jax"].config.update("jax_enable_x64", True)
 
-import jax  # noqa: E402
+#: public name -> the module that defines it
+_EXPORTS = {
+    "CheckPoints": "checks",
+    "dense_check": "checks",
+    "Guess": "guess",
+    "constrain": "guess",
+    "simple_guess": "guess",
+    "path_guess": "levels",
+    "Mesh": "mesh",
+    "OCP": "ocp",
+    "CRAZYFLIE": "quadrotor",
+    "Crazyflie": "quadrotor",
+    "RefinementSettings": "refine",
+    "refine": "refine",
+    "Solution": "solution",
+    "dense_times": "solution",
+    "solve": "solver",
+    "uav_problem": "uav",
+    "World": "worlds",
+    "available_worlds": "worlds",
+    "load_world": "worlds",
+}
 
-jax.config.update("jax_enable_x64", True)
-
-from .checks import CheckPoints, dense_check  # noqa: E402
-from .guess import Guess, constrain, simple_guess  # noqa: E402
-from .levels import path_guess  # noqa: E402
-from .mesh import Mesh  # noqa: E402
-from .ocp import OCP  # noqa: E402
-from .quadrotor import CRAZYFLIE, Crazyflie  # noqa: E402
-from .refine import RefinementSettings, refine  # noqa: E402
-from .solution import Solution, dense_times  # noqa: E402
-from .solver import solve  # noqa: E402
-from .uav import uav_problem  # noqa: E402
-from .worlds import World, available_worlds, load_world  # noqa: E402
-
-__all__ = [
-    "CRAZYFLIE",
-    "CheckPoints",
-    "Crazyflie",
-    "Guess",
-    "Mesh",
-    "OCP",
-    "RefinementSettings",
-    "Solution",
-    "World",
-    "available_worlds",
-    "constrain",
-    "dense_check",
-    "dense_times",
-    "load_world",
-    "path_guess",
-    "refine",
-    "simple_guess",
-    "solve",
-    "uav_problem",
-]
+__all__ = sorted(_EXPORTS)
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(_importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

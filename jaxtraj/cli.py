@@ -1,113 +1,238 @@
 """Command line: ``jaxtraj worlds | path | solve | plan | levels`` (also ``python -m jaxtraj``).
 
-Errors in the input (unknown world, bad option values) print one line and exit with
-status 2. ``solve`` exits with 0 when IPOPT converged and the dense trajectory keeps every
-keep-out zone to within 1 mm, 1 otherwise (the JSON then says ``"success": false`` and why);
-``plan`` likewise, where success also needs the error tolerance met; ``levels`` exits with 1
-unless every run succeeded.
+Exit status, the same for every command:
+
+* **0** success: IPOPT converged, the error tolerance is met (``plan``, ``levels``) and the
+  dense trajectory keeps every keep-out zone to within 1 mm;
+* **1** it ran but did not succeed; the stop reason is printed in one line and is in the
+  JSON (``"success": false``, ``stop_reason``);
+* **2** bad input or usage, answered in one line before any work starts (options, numbers,
+  IPOPT options, output paths, world files, sizes) or, for a world without a grid path from
+  start to goal, when the path search ends;
+* **3** internal error: one line, and ``--debug`` shows the traceback;
+* **130** interrupted (Ctrl-C): one line; with ``--json`` / ``--csv`` what was finished is
+  written, marked ``"stop_reason": "interrupted"``. No partial file is ever left.
+
+``plan`` and ``levels`` have a default wall-clock cap (``--time-limit``), reported as the stop
+reason ``time_limit``. Unless ``--quiet``, a long IPOPT solve shows its iteration and objective
+every few seconds (one updating line on a terminal, a line every 10 s otherwise).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import sys
+import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
+
+__all__ = ["main", "plan_report", "solve_report", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED"]
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: default wall-clock cap of ``plan`` (s)
+PLAN_TIME_LIMIT_S = 600.0
+#: default wall-clock cap of each ``levels`` run (s)
+LEVELS_TIME_LIMIT_S = 30.0
 
 
-__all__ = ["main", "solve_report"]
+class _UsageError(ValueError):
+    """Bad command-line input, found before any work."""
 
 
-def _ipopt_option(text: str) -> tuple[str, Any]:
-    if "=" not in text:
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) instead of the usage block."""
+
+    def error(self, message: str):  # type: ignore[override]
+        sys.stderr.write(f"jaxtraj: error: {self.prog.split(' ', 1)[-1]}: {message} (see {self.prog} --help)\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def _ipopt_option(text: str) -> tuple[str, str]:
+    if "=" not in text or not text.split("=", 1)[0]:
         raise argparse.ArgumentTypeError(f"IPOPT option must be KEY=VALUE, got {text!r}")
     key, value = text.split("=", 1)
-    for cast in (int, float):
+    return key, value  # typed by jaxtraj.ipopt.check_options, as IPOPT wants it
+
+
+def _number(kind: str) -> Callable[[str], float]:
+    """argparse type: a float that is finite and positive (``kind="positive"``), non-negative,
+    or positive where ``inf`` means no limit (``"limit"``)."""
+
+    def parse(text: str) -> float:
         try:
-            return key, cast(value)
+            value = float(text)
         except ValueError:
-            pass
-    return key, value
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if math.isnan(value) or (math.isinf(value) and kind != "limit") or (kind == "limit" and math.isinf(value) and value < 0):
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}" if kind != "limit" else f"must be positive (or inf), got {text!r}")
+        if (kind in ("positive", "limit") and value <= 0) or (kind == "non-negative" and value < 0):
+            raise argparse.ArgumentTypeError(f"must be {'positive' if kind != 'non-negative' else '>= 0'}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _integer(minimum: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    return parse
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .pipeline import GUESS_LEVELS
+    guess_levels = ("simple", "position", "velocity", "orientation", "angular_rate")  # jaxtraj.pipeline.GUESS_LEVELS
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    world_help = "built-in world name (jaxtraj worlds) or path to a world JSON file"
+    parser = _Parser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control",
+                     epilog="exit status: 0 success, 1 ran but did not succeed, 2 bad input, 3 internal error, "
+                            "130 interrupted")  # fmt: skip
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub.add_parser("worlds", help="list the built-in worlds", parents=[common])
 
-    parser = argparse.ArgumentParser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control")
-    sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("worlds", help="list the built-in worlds")
-
-    path = sub.add_parser("path", help="plan a grid path (Lazy Theta* or A*)")
-    path.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
+    path = sub.add_parser("path", help="plan a grid path (Lazy Theta* or A*)", parents=[common])
+    path.add_argument("--world", required=True, help=world_help)
     path.add_argument("--algorithm", default="lazy-theta", choices=("lazy-theta", "astar"))
     path.add_argument("--neighbourhood", type=int, default=0, choices=(0, 4, 8, 6, 26), help="default 8 (2D) / 26 (3D)")
     path.add_argument("--clearance", action="store_true", help="keep every leg the keep-out radius from obstacles")
     path.add_argument("--json", type=Path, help="write the path to this JSON file")
-    path.add_argument("--plot", type=Path, help="write the figure to this PNG file")
+    path.add_argument("--plot", type=Path, help="write the figure to this file (.png, .pdf, .svg)")
 
-    pl = sub.add_parser("plan", help="path, guess and mesh refinement: the full pipeline")
-    pl.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
+    pl = sub.add_parser("plan", help="path, guess and mesh refinement: the full pipeline", parents=[common])
+    pl.add_argument("--world", required=True, help=world_help)
     pl.add_argument("--method", default="psem", choices=("psm", "psem"))
-    pl.add_argument("--guess", default="position", choices=GUESS_LEVELS, help="initial guess level")
+    pl.add_argument("--guess", default="position", choices=guess_levels, help="initial guess level")
     pl.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
     pl.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     pl.add_argument("--init", default="single", choices=("single", "multi"), help="one segment, or one per path leg")
-    pl.add_argument("--tol", type=float, default=1e-2, help="tolerance on the max absolute error (default 1e-2)")
-    pl.add_argument("--max-iterations", type=int, default=10)
-    pl.add_argument("--time-limit", type=float, default=float("inf"), help="wall-clock limit of the refinement (s)")
+    pl.add_argument("--tol", type=_number("positive"), default=1e-2, help="tolerance on the max absolute error (default 1e-2)")
+    pl.add_argument("--max-iterations", type=_integer(1), default=10)
+    pl.add_argument("--time-limit", type=_number("limit"), default=PLAN_TIME_LIMIT_S,
+                    help=f"wall-clock cap of the refinement (s, default {PLAN_TIME_LIMIT_S:g}; inf: none)")
     pl.add_argument("--clearance", action="store_true", help="plan the path keeping the keep-out radius")
     _add_problem_options(pl)
     pl.add_argument("--rule", default="algebraic", choices=("algebraic", "paper"),
                     help="points a segment gets: error ~ N^-2 prediction (default) or the paper's P_k")
-    pl.add_argument("--dense-per-interval", type=int, default=50,
+    pl.add_argument("--dense-per-interval", type=_integer(2), default=50,
                     help="samples per node interval of the collision check (default 50)")
     pl.add_argument("--node-only", action="store_true",
                     help="obstacle rows at the nodes only, no check rows between them (a collision then ends the run)")
-    pl.add_argument("--interval-checks", type=int, default=1, metavar="N",
+    pl.add_argument("--interval-checks", type=_integer(0), default=1, metavar="N",
                     help="check points inside every node interval on every solve (default 1; 0: none)")
     pl.add_argument("--no-dual-warm-start", action="store_true",
                     help="warm-start each refinement step from the previous trajectory only, not its multipliers")
+    pl.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE",
+                    help="IPOPT option for every solve (repeatable)")
     pl.add_argument("--json", type=Path, help="write the report to this JSON file")
-    pl.add_argument("--plot", type=Path, help="write the figures to this PNG file")
+    pl.add_argument("--plot", type=Path, help="write the figures to this file (.png, .pdf, .svg)")
     pl.add_argument("--quiet", action="store_true", help="no progress lines")
     pl.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
 
-    lv = sub.add_parser("levels", help="compare initial-guess levels: a small grid of the paper's Tables III-VI")
-    lv.add_argument("--world", required=True, help="built-in world name")
+    lv = sub.add_parser("levels", help="compare initial-guess levels: a small grid of the paper's Tables III-VI",
+                        parents=[common])  # fmt: skip
+    lv.add_argument("--world", required=True, help=world_help)
     lv.add_argument("--levels", nargs="+", default=["simple", "position", "orientation", "angular_rate+control"],
                     help="levels, LEVEL or LEVEL+control (default: simple position orientation angular_rate+control)")
     lv.add_argument("--methods", nargs="+", default=["psm", "psem"], choices=("psm", "psem"))
     lv.add_argument("--init", default="single", choices=("single", "multi"))
     lv.add_argument("--raw", action="store_true", help="do not clip the guesses into the bounds and boundary values")
-    lv.add_argument("--time-limit", type=float, default=30.0, help="wall-clock cap per run (s, default 30)")
+    lv.add_argument("--time-limit", type=_number("limit"), default=LEVELS_TIME_LIMIT_S,
+                    help=f"wall-clock cap per run (s, default {LEVELS_TIME_LIMIT_S:g}; inf: none)")
     _add_problem_options(lv)
     lv.add_argument("--csv", type=Path, help="write the table to this CSV file")
-    lv.add_argument("--plot", type=Path, help="write the trajectories side by side to this PNG file")
+    lv.add_argument("--plot", type=Path, help="write the trajectories side by side to this file (.png, .pdf, .svg)")
+    lv.add_argument("--quiet", action="store_true", help="no progress lines")
     lv.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
 
-    solve = sub.add_parser("solve", help="solve one fixed-mesh NLP")
-    solve.add_argument("--world", required=True, help="built-in world name or path to a world JSON file")
-    solve.add_argument("--points", type=int, default=30, help="CGL points per segment (default 30)")
-    solve.add_argument("--segments", type=int, default=1, help="number of equal segments (1 = PSM, default)")
-    solve.add_argument("--guess", default="simple", choices=GUESS_LEVELS, help="initial guess level")
+    solve = sub.add_parser("solve", help="solve one fixed-mesh NLP", parents=[common])
+    solve.add_argument("--world", required=True, help=world_help)
+    solve.add_argument("--points", type=_integer(3), default=30, help="CGL points per segment (default 30)")
+    solve.add_argument("--segments", type=_integer(1), default=1, help="number of equal segments (1 = PSM, default)")
+    solve.add_argument("--guess", default="simple", choices=guess_levels, help="initial guess level")
     solve.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
     solve.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     solve.add_argument("--hessian", default="exact", choices=("exact", "limited-memory"))
     _add_problem_options(solve)
-    solve.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter")
-    solve.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE")
+    solve.add_argument("--max-iter", type=_integer(0), default=None, help="IPOPT max_iter")
+    solve.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE",
+                       help="IPOPT option (repeatable), e.g. max_wall_time=60")
     solve.add_argument("--json", type=Path, help="write the report to this JSON file")
-    solve.add_argument("--plot", type=Path, help="write the top-view figure to this PNG file")
+    solve.add_argument("--plot", type=Path, help="write the top-view figure to this file (.png, .pdf, .svg)")
+    solve.add_argument("--quiet", action="store_true", help="no progress lines")
     solve.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
     return parser
 
 
 def _add_problem_options(parser: argparse.ArgumentParser) -> None:
-    from .uav import DEFAULT_TIME_WEIGHT
+    default = 0.05  # jaxtraj.uav.DEFAULT_TIME_WEIGHT (checked by the tests; not imported: it loads JAX)
+    parser.add_argument("--time-weight", type=_number("non-negative"), default=default, metavar="RHO",
+                        help=f"minimise J + RHO t_f (default {default}); 0 is the paper's problem exactly")
 
-    parser.add_argument("--time-weight", type=float, default=DEFAULT_TIME_WEIGHT, metavar="RHO",
-                        help=f"minimise J + RHO t_f (default {DEFAULT_TIME_WEIGHT}); 0 is the paper's problem exactly")
+
+class _Heartbeat:
+    """IPOPT monitor: iteration and objective every ``period_s`` (one updating line on a
+    terminal; a plain line every 10 s otherwise)."""
+
+    def __init__(self, stream=None, period_s: float = 2.0) -> None:
+        self.stream = stream or sys.stdout
+        self.tty = self.stream.isatty()
+        self.period_s = period_s if self.tty else 10.0
+        self.last = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, it) -> None:
+        now = time.perf_counter()
+        if now - self.last < self.period_s:
+            return
+        self.last = now
+        text = (f"  ipopt iteration {it.iteration:4d}  objective {it.objective:11.5g}  "
+                f"infeasibility {it.inf_pr:8.2e}  {it.elapsed_s:6.1f} s")  # fmt: skip
+        self.stream.write(f"\r{text}\033[K" if self.tty else text + "\n")
+        self.stream.flush()
+        self.shown = self.tty
+
+    def clear(self) -> None:
+        """Remove the updating line before other output."""
+        if self.shown:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+            self.shown = False
+        self.last = time.perf_counter()
+
+
+def _check_outputs(args) -> None:
+    from .output import check_writable
+
+    for flag in ("json", "csv"):
+        if getattr(args, flag, None):
+            check_writable(getattr(args, flag), f"--{flag}")
+    if getattr(args, "plot", None):
+        check_writable(args.plot, "--plot", figure=True)
+
+
+def _load_world(args, *, trajectory: bool):
+    """The world of ``--world``, checked; ``trajectory``: also its endpoints for the optimiser."""
+    from .worlds import load_world
+
+    world = load_world(args.world)
+    if trajectory:
+        world.check_endpoints()
+    return world
+
+
+def _write_json(path: Path | None, report: dict) -> None:
+    if path:
+        from .output import to_json, write_text
+
+        write_text(path, to_json(report))
+        print(f"wrote {path}")
 
 
 def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
@@ -142,50 +267,58 @@ def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
     return report
 
 
-def _write_json(path: Path | None, report: dict) -> None:
-    if path:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(report, indent=1))
-        print(f"wrote {path}")
-
-
-def _solve(args) -> int:
-    from .mesh import Mesh
-    from .pipeline import make_guess
-    from .planning import plan
-    from .solver import solve
+def _solve(args, ready: Callable[[], None]) -> int:
+    from . import _interrupt
     from .checks import dense_check
+    from .ipopt import check_options
+    from .mesh import Mesh
+    from .pipeline import check_guess, make_guess
+    from .planning import plan
     from .refine import RefinementSettings
+    from .solver import solve
+    from .transcription import check_size
     from .uav import uav_problem
-    from .worlds import load_world
 
-    world = load_world(args.world)
-    mesh = Mesh.uniform(args.segments, args.points)
-    problem = uav_problem(world, time_weight=args.time_weight)
-    path = plan(world)
-    guess = make_guess(args.guess, world, path, problem, control=args.control, constraints=not args.raw)
-    options: dict[str, Any] = {"hessian_approximation": args.hessian}
+    check_guess(args.guess, args.control)
+    options: dict[str, Any] = {"hessian_approximation": args.hessian, **dict(args.ipopt)}
     if args.max_iter is not None:
         options["max_iter"] = args.max_iter
-    options.update(dict(args.ipopt))
-    solution = solve(problem, mesh, guess, options)
+    options = check_options(options)
+    _check_outputs(args)
+    world = _load_world(args, trajectory=True)
+    mesh = Mesh.uniform(args.segments, args.points)
+    problem = uav_problem(world, time_weight=args.time_weight)
+    check_size(problem, mesh)
+    ready()
+    heartbeat = None if args.quiet else _Heartbeat()
+    path = plan(world)
+    guess = make_guess(args.guess, world, path, problem, control=args.control, constraints=not args.raw)
+    solution = solve(problem, mesh, guess, options, monitor=heartbeat)
+    if heartbeat:
+        heartbeat.clear()
     report = solve_report(solution, world, guess.label)
     # flyable: the stop rule's dense check (50 samples per node interval and a local search)
     flyable = dense_check(solution).max_excess <= RefinementSettings().path_tolerance
-    report["success"] = solution.success and flyable
-    status = "ok" if report["success"] else ("FAILED (collision between nodes)" if solution.success else "NOT CONVERGED")
+    interrupted = _interrupt.requested()
+    report["success"] = solution.success and flyable and not interrupted
+    report["stop_reason"] = ("interrupted" if interrupted else "converged" if report["success"]
+                             else "collision" if solution.success else "not_converged")  # fmt: skip
+    status = {"converged": "ok", "collision": "FAILED (collision between nodes)", "not_converged": "NOT CONVERGED",
+              "interrupted": "INTERRUPTED"}[report["stop_reason"]]  # fmt: skip
     print(
         f"{world.name}: {status} ({solution.message}) J={solution.criterion:.6g} tf={solution.tf:.4g}s "
         f"iterations={solution.iterations} min clearance (dense)={report['min_clearance_dense']:.3g} m "
         f"compile={solution.timings.compile_s:.2f}s solve={solution.timings.solve_s:.2f}s"
     )
     _write_json(args.json, report)
+    if interrupted:
+        return EXIT_INTERRUPTED
     if args.plot:
         from .plot import plot_trajectory_xy
 
         waypoints = None if args.guess == "simple" else path.waypoints_m
         print(f"wrote {plot_trajectory_xy(solution, world, args.plot, waypoints=waypoints)}")
-    return 0 if report["success"] else 1
+    return EXIT_OK if report["success"] else EXIT_FAILED
 
 
 def plan_report(result) -> dict[str, Any]:
@@ -214,19 +347,26 @@ def plan_report(result) -> dict[str, Any]:
     return report
 
 
-def _plan(args) -> int:
-    from .pipeline import plan_trajectory
+def _plan(args, ready: Callable[[], None]) -> int:
+    from .pipeline import check_plan, plan_trajectory
+    from .quadrotor import CRAZYFLIE
     from .refine import RefinementSettings
-    from .worlds import load_world
 
-    world = load_world(args.world)
     settings = RefinementSettings(
         tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit, rule=args.rule,
         dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
         interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
+    _check_outputs(args)
+    world = _load_world(args, trajectory=True)
+    problem_args = (world, args.method, args.guess, args.init, args.control, settings, None, CRAZYFLIE, dict(args.ipopt))
+    check_plan(*problem_args, time_weight=args.time_weight)
+    ready()
+    heartbeat = None if args.quiet else _Heartbeat()
 
     def progress(i, rec):
+        if heartbeat:
+            heartbeat.clear()
         print(
             f"[{i + 1:2d}] points {'+'.join(map(str, rec.points)):18s} segments {rec.segments:2d} "
             f"eps_a,max {rec.abs_error_max:9.3e} eps_r,max {rec.rel_error_max:6.2f} J {rec.objective:9.5g} "
@@ -238,10 +378,14 @@ def _plan(args) -> int:
 
     result = plan_trajectory(
         world, args.method, args.guess, args.init, args.control, not args.raw, settings, clearance_path=args.clearance,
-        progress=None if args.quiet else progress, time_weight=args.time_weight,
+        options=dict(args.ipopt), progress=None if args.quiet else progress, time_weight=args.time_weight,
+        monitor=heartbeat,
     )  # fmt: skip
+    if heartbeat:
+        heartbeat.clear()
     report = plan_report(result)
-    status = "ok" if result.success else f"FAILED (stop: {result.refinement.stop_reason})"
+    stop = result.refinement.stop_reason
+    status = "ok" if result.success else f"{'INTERRUPTED' if stop == 'interrupted' else 'FAILED'} (stop: {stop})"
     print(
         f"{world.name}: {status} J={report['criterion']:.6g} eps_a,max={report['abs_error_max']:.3g} "
         f"iterations={report['refinement_iterations']} sum viol={report['sum_violation']:.3g} "
@@ -249,85 +393,127 @@ def _plan(args) -> int:
         f"total={result.time['total_s']:.2f}s (compile {result.time['compile_s']:.2f}s, solve {result.time['solve_s']:.2f}s)"
     )
     _write_json(args.json, report)
+    if stop == "interrupted":
+        return EXIT_INTERRUPTED
     if args.plot:
         from .plot import plot_plan
 
         print(f"wrote {plot_plan(result, args.plot)}")
-    return 0 if result.success else 1
+    return EXIT_OK if result.success else EXIT_FAILED
 
 
-def _levels(args) -> int:
+def _levels(args, ready: Callable[[], None]) -> int:
     from .refine import RefinementSettings
     from .study import Config, markdown_table, parse_level, run_grid, write_csv
 
     for spec in args.levels:
         parse_level(spec)  # bad specs fail before anything runs
+    settings = RefinementSettings(time_limit_s=args.time_limit)
+    _check_outputs(args)
+    world = _load_world(args, trajectory=True)
     configs = [Config(args.world, args.init, spec, not args.raw, m) for spec in args.levels for m in args.methods]
+    if args.init == "multi" and "psm" in args.methods:
+        raise _UsageError("PSM solves a single segment: --init multi needs --methods psem")
     columns = ("level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",
                "obstacle_violation", "min_clearance_dense", "check_rows", "total_s", "points")  # fmt: skip
 
     def progress(row):
-        print(f"  {row['level']} {row['method']}: {row['status']} ({row['total_s']:.1f} s)", flush=True)
+        if not args.quiet:
+            print(f"  {row['level']} {row['method']}: {row['status']} ({row['total_s']:.1f} s)", flush=True)
 
-    rows, results = run_grid(configs, RefinementSettings(time_limit_s=args.time_limit), progress, time_weight=args.time_weight)
-    print(f"\n{args.world}, {args.init}-segment init, eps_a,max <= 1e-2, <= 10 iterations, {args.time_limit:g} s cap per run\n")
+    ready()
+    rows, results = run_grid(configs, settings, progress, time_weight=args.time_weight)
+    cap = f"{args.time_limit:g} s cap per run" if math.isfinite(args.time_limit) else "no time cap"
+    print(f"\n{world.name}, {args.init}-segment init, eps_a,max <= 1e-2, <= 10 iterations, {cap}\n")
     print(markdown_table(rows, columns))
     if args.csv:
         write_csv(rows, args.csv)
         print(f"wrote {args.csv}")
+    if any(r["status"] == "interrupted" for r in rows) or len(rows) < len(configs):
+        return EXIT_INTERRUPTED
     if args.plot:
         from .plot import plot_trajectories
 
         labels = [f"{r['method']} {r['level']}" for r in rows]
         print(f"wrote {plot_trajectories(results, args.plot, labels, columns=len(args.methods))}")
-    return 0 if all(r["status"] == "ok" for r in rows) else 1
+    return EXIT_OK if all(r["status"] == "ok" for r in rows) else EXIT_FAILED
 
 
-def _path(args) -> int:
+def _path(args, ready: Callable[[], None]) -> int:
     from .planning import plan
-    from .worlds import load_world
 
-    world = load_world(args.world)
+    _check_outputs(args)
+    world = _load_world(args, trajectory=False)
+    ready()
     path = plan(world, args.algorithm, args.neighbourhood, args.clearance)
     print(
         f"{world.name}: {path.algorithm} path with {len(path.waypoints_cells)} waypoints, {path.length_m:.3f} m, "
-        f"{path.expansions} expansions, {1e3 * path.time_s:.1f} ms, min clearance {path.min_clearance_m:.3f} m"
+        f"{path.expansions} expansions, {path.time_s:.3f} s, min clearance {path.min_clearance_m:.3f} m"
     )
     _write_json(args.json, path.as_dict())
     if args.plot:
         from .plot import plot_path
 
         print(f"wrote {plot_path(path, world, args.plot)}")
-    return 0
+    return EXIT_OK
+
+
+def _worlds(args, ready: Callable[[], None]) -> int:
+    from .worlds import available_worlds, load_world
+
+    ready()
+    for name in available_worlds():
+        w = load_world(name)
+        print(f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} {len(w.obstacle_centres):4d} obstacles")
+    return EXIT_OK
+
+
+COMMANDS = {"worlds": _worlds, "path": _path, "plan": _plan, "levels": _levels, "solve": _solve}
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``jaxtraj`` command; returns the exit status."""
-    args = _parser().parse_args(argv)
-    from .worlds import WorldError, available_worlds, load_world
+    """Entry point of the ``jaxtraj`` command; returns the exit status (see the module docstring).
+
+    Each command checks its input first and calls ``ready()`` when the work starts: a
+    ``ValueError`` before that is bad input (2), any exception after it an internal error (3),
+    except :class:`~jaxtraj.planning.PlanningError` (no grid path: 2).
+    """
+    from . import _interrupt
 
     try:
-        if args.command == "worlds":
-            for name in available_worlds():
-                w = load_world(name)
-                print(f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} {len(w.obstacle_centres):4d} obstacles")
-            return 0
-        if args.command in ("solve", "plan", "levels") and not args.no_cache:
-            from .cache import enable_compilation_cache
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2, already printed)
+        return int(exc.code or 0)
+    started = [False]
 
-            enable_compilation_cache()
-        if args.command == "path":
-            return _path(args)
-        if args.command == "plan":
-            return _plan(args)
-        if args.command == "solve":
-            return _solve(args)
-        if args.command == "levels":
-            return _levels(args)
-    except (WorldError, ValueError) as exc:  # PlanningError is a ValueError
-        print(f"jaxtraj: error: {exc}", file=sys.stderr)
-        return 2
-    raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others
+    def ready() -> None:
+        started[0] = True
+
+    with _interrupt.sigint_requests_stop(message="jaxtraj: interrupted"):
+        try:
+            if args.command in ("solve", "plan", "levels") and not args.no_cache:
+                from .cache import enable_compilation_cache
+
+                enable_compilation_cache()
+            return COMMANDS[args.command](args, ready)
+        except KeyboardInterrupt:  # a Ctrl-C that reached Python code before the handler was in place
+            print("jaxtraj: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except Exception as exc:
+            from .planning import PlanningError
+
+            if args.debug:
+                raise
+            if isinstance(exc, PlanningError) or (isinstance(exc, ValueError) and not started[0]):
+                print(f"jaxtraj: error: {_one_line(exc)}", file=sys.stderr)
+                return EXIT_USAGE
+            print(f"jaxtraj: internal error: {type(exc).__name__}: {_one_line(exc)} (run with --debug for the traceback)",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

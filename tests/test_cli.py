@@ -40,7 +40,7 @@ def test_failed_solve_exits_1_and_says_so(tmp_path):
     "argv, message",
     [
         (["solve", "--world", "atlantis"], "unknown world 'atlantis'"),
-        (["solve", "--world", "simple2", "--points", "2"], "points >= 3"),
+        (["solve", "--world", "simple2", "--points", "2"], "--points: must be >= 3"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
