@@ -268,6 +268,8 @@ def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
 
 
 def _solve(args, ready: Callable[[], None]) -> int:
+    _check_outputs(args)
+    world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
     from . import _interrupt
     from .checks import dense_check
     from .ipopt import check_options
@@ -284,8 +286,6 @@ def _solve(args, ready: Callable[[], None]) -> int:
     if args.max_iter is not None:
         options["max_iter"] = args.max_iter
     options = check_options(options)
-    _check_outputs(args)
-    world = _load_world(args, trajectory=True)
     mesh = Mesh.uniform(args.segments, args.points)
     problem = uav_problem(world, time_weight=args.time_weight)
     check_size(problem, mesh)
@@ -348,6 +348,8 @@ def plan_report(result) -> dict[str, Any]:
 
 
 def _plan(args, ready: Callable[[], None]) -> int:
+    _check_outputs(args)
+    world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
     from .pipeline import check_plan, plan_trajectory
     from .quadrotor import CRAZYFLIE
     from .refine import RefinementSettings
@@ -357,8 +359,6 @@ def _plan(args, ready: Callable[[], None]) -> int:
         dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
         interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
-    _check_outputs(args)
-    world = _load_world(args, trajectory=True)
     problem_args = (world, args.method, args.guess, args.init, args.control, settings, None, CRAZYFLIE, dict(args.ipopt))
     check_plan(*problem_args, time_weight=args.time_weight)
     ready()
@@ -403,14 +403,14 @@ def _plan(args, ready: Callable[[], None]) -> int:
 
 
 def _levels(args, ready: Callable[[], None]) -> int:
+    _check_outputs(args)
+    world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
     from .refine import RefinementSettings
     from .study import Config, markdown_table, parse_level, run_grid, write_csv
 
     for spec in args.levels:
         parse_level(spec)  # bad specs fail before anything runs
     settings = RefinementSettings(time_limit_s=args.time_limit)
-    _check_outputs(args)
-    world = _load_world(args, trajectory=True)
     configs = [Config(args.world, args.init, spec, not args.raw, m) for spec in args.levels for m in args.methods]
     if args.init == "multi" and "psm" in args.methods:
         raise _UsageError("PSM solves a single segment: --init multi needs --methods psem")
@@ -490,15 +490,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     started = [False]
 
-    def ready() -> None:
+    def ready() -> None:  # the input is checked; the work (and any compilation) starts
         started[0] = True
+        if args.command in ("solve", "plan", "levels") and not args.no_cache:
+            from .cache import enable_compilation_cache
+
+            enable_compilation_cache()
 
     with _interrupt.sigint_requests_stop(message="jaxtraj: interrupted"):
         try:
-            if args.command in ("solve", "plan", "levels") and not args.no_cache:
-                from .cache import enable_compilation_cache
-
-                enable_compilation_cache()
             return COMMANDS[args.command](args, ready)
         except KeyboardInterrupt:  # a Ctrl-C that reached Python code before the handler was in place
             print("jaxtraj: interrupted", file=sys.stderr)

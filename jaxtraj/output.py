@@ -48,6 +48,9 @@ def check_writable(path: str | Path, label: str, *, figure: bool = False) -> Pat
                              f"use one of .png, .pdf, .svg")  # fmt: skip
     if target.is_dir():
         raise ValueError(f"{label} {target}: is a directory")
+    blocker = next((p for p in target.parents if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise ValueError(f"{label} {target}: {blocker} is a file, not a directory")
     if target.exists() and not os.access(target, os.W_OK):
         raise ValueError(f"{label} {target}: the file is not writable")
     try:

@@ -155,7 +155,7 @@ def test_start_in_a_keep_out_zone_is_refused_before_any_solve(tmp_path, capsys):
         start = time.perf_counter()
         rc, out, err = run_cli(command + ["--world", str(path), "--no-cache"], capsys)
         assert rc == EXIT_USAGE and out == "" and time.perf_counter() - start < 60  # no solve ran (a hang would not end)
-        assert_one_line(err, "start [-0.173913, -1.652174, 1.0] lies within the keep-out radius", "cell [1, 3]")
+        assert_one_line(err, "world " + str(path), "start [-0.173913, -1.652174, 1.0] lies within the keep-out radius", "cell [1, 3]")
 
 
 def test_shipped_3d_worlds_are_refused_for_trajectories_with_the_reason(capsys):
@@ -240,7 +240,7 @@ def test_unwritable_outputs_are_found_before_the_run(tmp_path, capsys):
     read_only.mkdir()
     read_only.chmod(0o500)
     cases = [
-        (["solve", "--json", str(blocker / "r.json")], "--json"),  # a file where a directory must be
+        (["solve", "--json", str(blocker / "r.json")], f"{blocker} is a file, not a directory"),
         (["plan", "--plot", str(blocker / "r.png")], "--plot"),
         (["levels", "--csv", str(tmp_path)], "is a directory"),
     ]

@@ -55,6 +55,7 @@ class World:
         position_bounds: ``[[x_min, x_max], [y_min, y_max], [z_min, z_max]]`` (m), shape (3, 2).
         lazy_theta_path_cells, astar_path_cells: stored paths (cells).
         notes: remarks of the world file.
+        source: where it was loaded from (a built-in name or a file path), for messages.
     """
 
     name: str
@@ -76,6 +77,7 @@ class World:
     lazy_theta_path_cells: np.ndarray
     astar_path_cells: np.ndarray
     notes: tuple[str, ...] = ()
+    source: str = ""
 
     def cells_to_metres(self, cells) -> np.ndarray:
         """Metric positions ``c * cell_size + origin`` of cell indices (..., dimension); no half-cell offset."""
@@ -95,7 +97,7 @@ class World:
             distance, nearest = tree.query(point[: self.dimension])
             if distance < self.keep_out_radius:
                 raise WorldError(
-                    f"world {self.name}: {label} {np.round(point, 6).tolist()} lies within the keep-out radius "
+                    f"world {self.source or self.name}: {label} {np.round(point, 6).tolist()} lies within the keep-out radius "
                     f"{self.keep_out_radius:.3g} m of the obstacle at cell {self.obstacle_cells[nearest].tolist()} "
                     f"({distance:.3g} m from its centre): no trajectory can start or end there"
                 )
@@ -276,6 +278,7 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
         lazy_theta_path_cells=cells("lazy_theta_path"),
         astar_path_cells=cells("astar_path"),
         notes=tuple(notes),
+        source=where,
     )
 
 
