@@ -85,7 +85,8 @@ def cases(tmp: Path, huge: bool) -> list[tuple[str, list[str], float | None]]:
     (tmp / "latin1.json").write_bytes(json.dumps(shipped()).replace('"simple2"', '"caf\u00e9"').encode("latin-1"))
     out = [
         ("Ctrl-C 2 s into plan (start-up, compile)", ["plan", "--world", "walls", "--method", "psm", "--json", str(tmp / "i1.json")], 2.0),
-        ("Ctrl-C 8 s into plan (IPOPT)", ["plan", "--world", "walls", "--method", "psm", "--json", str(tmp / "i2.json")], 8.0),
+        ("Ctrl-C 10 s into plan (IPOPT)", ["plan", "--world", "columns", "--method", "psm", "--guess", "orientation",
+                                          "--json", str(tmp / "i2.json")], 10.0),  # fmt: skip
         ("Ctrl-C 0.5 s into solve (imports)", ["solve", "--world", "simple2"], 0.5),
         ("--ipopt max_wall_time=60 (valid)", ["plan", "--world", "simple2", "--method", "psm", "--ipopt", "max_wall_time=60", "--quiet"], None),
         ("--ipopt tol=1e-6 (valid)", ["plan", "--world", "simple2", "--method", "psm", "--ipopt", "tol=1e-6", "--quiet"], None),

@@ -70,11 +70,11 @@ def _force_exit(message: str) -> None:
 
 def _next_sigint(reader: socket.socket, timeout: float | None) -> bool:
     """Wait for a SIGINT byte on the wakeup socket; False on timeout or when it is closed."""
-    reader.settimeout(timeout)
     while True:
         try:
+            reader.settimeout(timeout)
             data = reader.recv(1)
-        except (socket.timeout, OSError):
+        except (socket.timeout, OSError):  # OSError: closed by the main thread
             return False
         if not data:
             return False

@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-__all__ = ["main", "plan_report", "solve_report", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED"]
+__all__ = ["main", "run", "plan_report", "solve_report", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 #: default wall-clock cap of ``plan`` (s)
@@ -516,5 +517,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_INTERNAL
 
 
+def run() -> None:
+    """The console script: :func:`main`, then exit with its status. Once the work is done, a
+    Ctrl-C is ignored while the interpreter shuts down (JAX's exit handlers take a moment; Python
+    restores its default handler there, which would end the process with status -2)."""
+    try:
+        status = main()
+    except KeyboardInterrupt:  # a Ctrl-C in the moment main restores Python's handler
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print("jaxtraj: interrupted", file=sys.stderr)
+        status = EXIT_INTERRUPTED
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
