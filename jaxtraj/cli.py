@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
+import os
 import sys
 import time
 from pathlib import Path
@@ -129,6 +129,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="check points inside every node interval on every solve (default 1; 0: none)")
     pl.add_argument("--no-dual-warm-start", action="store_true",
                     help="warm-start each refinement step from the previous trajectory only, not its multipliers")
+    pl.add_argument("--retry-guess", action="append", default=[], metavar="LEVEL[+control]",
+                    help="if the plan does not succeed, plan again from this guess level (repeatable, in order; "
+                         "each attempt has --time-limit; the report lists every retry)")  # fmt: skip
     pl.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE",
                     help="IPOPT option for every solve (repeatable)")
     pl.add_argument("--json", type=Path, help="write the report to this JSON file")
@@ -341,6 +344,7 @@ def plan_report(result) -> dict[str, Any]:
         min_clearance_dense=m["min_clearance_dense"],
         closest_time=m["closest_time"],
         stop_reason=result.refinement.stop_reason,
+        retries=list(result.retries),
         history=[r.as_dict() for r in result.refinement.history],
         path=result.path.as_dict(),
         time=result.time,
@@ -361,7 +365,7 @@ def _plan(args, ready: Callable[[], None]) -> int:
         interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
     problem_args = (world, args.method, args.guess, args.init, args.control, settings, None, CRAZYFLIE, dict(args.ipopt))
-    check_plan(*problem_args, time_weight=args.time_weight)
+    check_plan(*problem_args, time_weight=args.time_weight, retry=args.retry_guess)
     ready()
     heartbeat = None if args.quiet else _Heartbeat()
 
@@ -380,7 +384,7 @@ def _plan(args, ready: Callable[[], None]) -> int:
     result = plan_trajectory(
         world, args.method, args.guess, args.init, args.control, not args.raw, settings, clearance_path=args.clearance,
         options=dict(args.ipopt), progress=None if args.quiet else progress, time_weight=args.time_weight,
-        monitor=heartbeat,
+        monitor=heartbeat, retry=args.retry_guess,
     )  # fmt: skip
     if heartbeat:
         heartbeat.clear()
@@ -393,6 +397,9 @@ def _plan(args, ready: Callable[[], None]) -> int:
         f"obstacle viol={report['obstacle_violation']:.3g} min clearance={report['min_clearance_dense']:.3g} m "
         f"total={result.time['total_s']:.2f}s (compile {result.time['compile_s']:.2f}s, solve {result.time['solve_s']:.2f}s)"
     )
+    for attempt in result.retries:
+        print(f"  retried: the plan from the {attempt['guess']} guess stopped at {attempt['stop_reason']} "
+              f"({attempt['refinement_iterations']} iterations, {attempt['total_s']:.1f} s)")  # fmt: skip
     _write_json(args.json, report)
     if stop == "interrupted":
         return EXIT_INTERRUPTED
@@ -518,17 +525,20 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run() -> None:
-    """The console script: :func:`main`, then exit with its status. Once the work is done, a
-    Ctrl-C is ignored while the interpreter shuts down (JAX's exit handlers take a moment; Python
-    restores its default handler there, which would end the process with status -2)."""
+    """The console script: :func:`main`, then end the process with its status at once.
+
+    Everything is written by then (outputs are closed, JAX and numba write their caches when
+    they compile), so the interpreter's shutdown is skipped: JAX's exit handlers take about
+    0.5 s, and during shutdown Python restores its default Ctrl-C handler, which would end the
+    process with status -2."""
     try:
         status = main()
     except KeyboardInterrupt:  # a Ctrl-C in the moment main restores Python's handler
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
         print("jaxtraj: interrupted", file=sys.stderr)
         status = EXIT_INTERRUPTED
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    sys.exit(status)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover

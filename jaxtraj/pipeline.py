@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -43,7 +43,7 @@ from .transcription import check_size
 from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
 from .worlds import World
 
-__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "check_plan", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
+__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "check_plan", "parse_guess", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
 
 GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
@@ -61,7 +61,12 @@ class PlanResult:
             ``"angular_rate+control+constr"``).
         refinement: the refinement loop's outcome (final solution, error, history).
         measures: the paper's table measures (see the module docstring).
-        time: ``path_s``, ``guess_s``, ``compile_s``, ``solve_s``, ``total_s`` (s).
+        time: ``path_s``, ``guess_s``, ``compile_s``, ``solve_s``, ``total_s`` (s), over every
+            attempt.
+        retries: the attempts that did not succeed before this one, when ``plan_trajectory``
+            was asked to ``retry`` from other guesses: per attempt its ``guess`` label,
+            ``stop_reason``, ``refinement_iterations``, ``nlp_iterations`` and ``total_s``.
+            Empty when the first guess was the only one tried.
     """
 
     world: World
@@ -72,6 +77,7 @@ class PlanResult:
     refinement: Refinement
     measures: dict[str, float]
     time: dict[str, float] = field(default_factory=dict)
+    retries: tuple[dict[str, Any], ...] = ()
 
     @property
     def solution(self):
@@ -102,6 +108,19 @@ def check_guess(level: str, control: bool = False) -> None:
         raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
     else:
         check_level(level, control)
+
+
+def parse_guess(spec: str) -> tuple[str, bool]:
+    """``"angular_rate+control"`` -> ``("angular_rate", True)``; ``"position"`` -> ``("position", False)``.
+
+    Raises:
+        ValueError: not ``LEVEL`` or ``LEVEL+control``, or not a guess :func:`check_guess` accepts.
+    """
+    level, _, extra = spec.partition("+")
+    if extra not in ("", "control"):
+        raise ValueError(f"a guess spec is LEVEL or LEVEL+control, got {spec!r}")
+    check_guess(level, extra == "control")
+    return level, extra == "control"
 
 
 def make_guess(
@@ -164,6 +183,7 @@ def check_plan(
     options: Mapping[str, Any] | None,
     *,
     time_weight: float,
+    retry: Sequence[str] = (),
 ) -> tuple[OCP, dict[str, Any], int]:
     """Check :func:`plan_trajectory`'s arguments before any work; returns the problem, the typed
     IPOPT options and the points of the first mesh. Raises as :func:`plan_trajectory` does
@@ -177,6 +197,8 @@ def check_plan(
     if points is not None and (isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS):
         raise ValueError(f"points must be an integer >= {MIN_POINTS} (or None: settings.min_points), got {points!r}")
     check_guess(guess, control)
+    for spec in retry:
+        parse_guess(spec)
     typed = check_options(options)
     problem = uav_problem(world, model, time_weight=time_weight)
     n_points = settings.min_points if points is None else int(points)
@@ -201,6 +223,7 @@ def plan_trajectory(
     *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
     monitor: Callable[[IpoptIterate], None] | None = None,
+    retry: Sequence[str] = (),
 ) -> PlanResult:
     """Plan, guess and refine a trajectory for ``world``.
 
@@ -220,6 +243,10 @@ def plan_trajectory(
         time_weight: ``rho`` of the objective ``J + rho t_f`` (:func:`jaxtraj.uav.uav_problem`);
             0 solves the paper's problem exactly.
         monitor: called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`).
+        retry: guesses (``LEVEL`` or ``LEVEL+control``, :func:`parse_guess`) to plan from, in
+            order, when the plan from the previous one did not succeed (any stop reason but
+            ``"interrupted"``); each attempt has ``settings.time_limit_s``. Nothing is retried
+            unless asked; ``PlanResult.retries`` says what was tried before the result.
 
     Raises:
         ValueError: a bad argument, an IPOPT option IPOPT rejects (:class:`~jaxtraj.ipopt.OptionError`),
@@ -229,20 +256,34 @@ def plan_trajectory(
     """
     start = time.perf_counter()
     problem, options, n_points = check_plan(world, method, guess, init, control, settings, points, model, options,
-                                            time_weight=time_weight)  # fmt: skip
+                                            time_weight=time_weight, retry=retry)  # fmt: skip
+    attempts = [(guess, control)] + [parse_guess(spec) for spec in retry]
     t_path = time.perf_counter()
     path = plan(world, "lazy-theta", clearance=clearance_path)
     path_s = time.perf_counter() - t_path
-    t0 = time.perf_counter()
-    first_guess = make_guess(guess, world, path, problem, model, control, constraints)
     mesh = initial_mesh(path, init, n_points, model)
-    guess_s = time.perf_counter() - t0
-    refinement = refine(problem, mesh, first_guess, method, settings, options, progress, monitor=monitor)
+    guess_s, history, retries = 0.0, [], []
+    for k, (level, with_control) in enumerate(attempts):
+        t0 = time.perf_counter()
+        first_guess = make_guess(level, world, path, problem, model, with_control, constraints)
+        guess_s += time.perf_counter() - t0
+        refinement = refine(problem, mesh, first_guess, method, settings, options, progress, monitor=monitor)
+        history += refinement.history
+        if refinement.success or refinement.stop_reason == "interrupted" or k == len(attempts) - 1:
+            break
+        retries.append({
+            "guess": first_guess.label,
+            "stop_reason": refinement.stop_reason,
+            "refinement_iterations": refinement.iterations,
+            "nlp_iterations": sum(r.nlp_iterations for r in refinement.history),
+            "total_s": sum(r.total_s for r in refinement.history),
+        })  # fmt: skip
     timing = {
         "path_s": path_s,
         "guess_s": guess_s,
-        "compile_s": sum(r.compile_s for r in refinement.history),
-        "solve_s": sum(r.solve_s for r in refinement.history),
+        "compile_s": sum(r.compile_s for r in history),
+        "solve_s": sum(r.solve_s for r in history),
         "total_s": time.perf_counter() - start,
     }
-    return PlanResult(world, path, method, first_guess.label, init, refinement, table_measures(refinement, world), timing)
+    measures = table_measures(refinement, world)
+    return PlanResult(world, path, method, first_guess.label, init, refinement, measures, timing, tuple(retries))

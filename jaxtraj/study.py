@@ -24,7 +24,7 @@ import numpy as np
 
 from . import _interrupt
 from .output import write_text
-from .pipeline import PlanResult, check_guess, plan_trajectory
+from .pipeline import PlanResult, parse_guess, plan_trajectory
 from .refine import RefinementSettings
 from .uav import DEFAULT_TIME_WEIGHT
 from .worlds import World, load_world
@@ -40,18 +40,8 @@ COLUMNS = (
 )  # fmt: skip
 
 
-def parse_level(spec: str) -> tuple[str, bool]:
-    """``"angular_rate+control"`` -> ``("angular_rate", True)``; ``"position"`` -> ``("position", False)``.
-
-    Raises:
-        ValueError: not ``LEVEL`` or ``LEVEL+control``, or not a guess
-            :func:`~jaxtraj.pipeline.check_guess` accepts.
-    """
-    level, _, extra = spec.partition("+")
-    if extra not in ("", "control"):
-        raise ValueError(f"a level spec is LEVEL or LEVEL+control, got {spec!r}")
-    check_guess(level, extra == "control")
-    return level, extra == "control"
+#: ``"LEVEL"`` or ``"LEVEL+control"`` -> ``(level, control)`` (:func:`jaxtraj.pipeline.parse_guess`)
+parse_level = parse_guess
 
 
 @dataclass(frozen=True)
