@@ -499,6 +499,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = [False]
 
     def ready() -> None:  # the input is checked; the work (and any compilation) starts
+        if _interrupt.requested():  # a Ctrl-C during the checks (or JAX's import): stop here
+            raise KeyboardInterrupt
         started[0] = True
         if args.command in ("solve", "plan", "levels") and not args.no_cache:
             from .cache import enable_compilation_cache
@@ -508,7 +510,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with _interrupt.sigint_requests_stop(message="jaxtraj: interrupted"):
         try:
             return COMMANDS[args.command](args, ready)
-        except KeyboardInterrupt:  # a Ctrl-C that reached Python code before the handler was in place
+        except KeyboardInterrupt:  # from ready(), or a Ctrl-C that came before the handler was in place
             print("jaxtraj: interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         except Exception as exc:

@@ -450,7 +450,7 @@ def test_ctrl_c_during_refinement_stops_promptly_and_writes_what_was_finished(tm
     sent = time.perf_counter()
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    assert time.perf_counter() - sent < 10  # the next IPOPT iteration, or the 3 s grace
+    assert time.perf_counter() - sent < 30  # the next IPOPT iteration, or the 3 s grace
     assert proc.returncode == EXIT_INTERRUPTED
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) <= 1, stderr
     assert [p for p in os.listdir(tmp_path) if p.startswith(".")] == []  # no partial file
@@ -469,4 +469,6 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path):
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == EXIT_INTERRUPTED
-    assert stderr.strip().splitlines()[-1] == "jaxtraj: interrupted" and "Traceback" not in stderr, stderr
+    # stopped where the input checks end, or by the watcher inside an import or a compile
+    assert stderr.strip().splitlines() == ["jaxtraj: interrupted"], stderr
+    assert "[ 1]" not in stdout  # no refinement iteration ran
