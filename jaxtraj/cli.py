@@ -425,12 +425,15 @@ def _levels(args, ready: Callable[[], None]) -> int:
     columns = ("level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",
                "obstacle_violation", "min_clearance_dense", "check_rows", "total_s", "points")  # fmt: skip
 
+    heartbeat = None if args.quiet else _Heartbeat()
+
     def progress(row):
-        if not args.quiet:
+        if heartbeat:
+            heartbeat.clear()
             print(f"  {row['level']} {row['method']}: {row['status']} ({row['total_s']:.1f} s)", flush=True)
 
     ready()
-    rows, results = run_grid(configs, settings, progress, time_weight=args.time_weight)
+    rows, results = run_grid(configs, settings, progress, time_weight=args.time_weight, monitor=heartbeat)
     cap = f"{args.time_limit:g} s cap per run" if math.isfinite(args.time_limit) else "no time cap"
     print(f"\n{world.name}, {args.init}-segment init, eps_a,max <= 1e-2, <= 10 iterations, {cap}\n")
     print(markdown_table(rows, columns))

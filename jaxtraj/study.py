@@ -18,11 +18,12 @@ import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
 from . import _interrupt
+from .ipopt import IpoptIterate
 from .output import write_text
 from .pipeline import PlanResult, parse_guess, plan_trajectory
 from .refine import RefinementSettings
@@ -88,16 +89,19 @@ def run_config(
     world: World | None = None,
     *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
+    monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> tuple[dict, PlanResult | None]:
     """Run one cell; returns its row with the :data:`COLUMNS` (floats NaN where there is no
-    result) and the :class:`~jaxtraj.pipeline.PlanResult` (``None`` if the run raised)."""
+    result) and the :class:`~jaxtraj.pipeline.PlanResult` (``None`` if the run raised).
+    ``monitor`` is called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`)."""
     world = world or load_world(config.world)
     start = time.perf_counter()
     try:
         level, control = parse_level(config.level)
         result = plan_trajectory(
-            world, config.method, level, config.init, control, config.constraints, settings, time_weight=time_weight
-        )
+            world, config.method, level, config.init, control, config.constraints, settings, time_weight=time_weight,
+            monitor=monitor,
+        )  # fmt: skip
     except Exception as exc:  # a broken cell must show up in the table, not end the grid
         return _base_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
     m, sol = result.measures, result.solution
@@ -126,6 +130,7 @@ def run_grid(
     progress=None,
     *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
+    monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> tuple[list[dict], list[PlanResult | None]]:
     """:func:`run_config` for each cell (worlds loaded once); ``progress(row)`` after each.
     Returns the rows and the results, in the order of ``configs``; after a requested stop
@@ -137,7 +142,7 @@ def run_grid(
             break
         if config.world not in worlds:
             worlds[config.world] = load_world(config.world)
-        row, result = run_config(config, settings, worlds[config.world], time_weight=time_weight)
+        row, result = run_config(config, settings, worlds[config.world], time_weight=time_weight, monitor=monitor)
         rows.append(row)
         results.append(result)
         if progress:
