@@ -76,12 +76,6 @@ class ErrorReport:
         """``eps_r,max`` over all intervals."""
         return float(max(r.max() for r in self.relative))
 
-    def segment_abs_max(self) -> np.ndarray:
-        return np.array([a.max() for a in self.absolute])
-
-    def segment_rel_max(self) -> np.ndarray:
-        return np.array([r.max() for r in self.relative])
-
 
 def _sampling(mesh: Mesh, n_sub: int):
     """Sparse interpolation and d/dtau matrices ``(K, M)`` from node values to the Simpson points,

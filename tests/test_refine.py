@@ -18,12 +18,11 @@ from jaxtraj.pipeline import plan_trajectory
 from jaxtraj.refine import RefinementSettings, points_to_add, refine, refine_psem, refine_psm
 from jaxtraj.uav import clearance
 
+from helpers import double_integrator as shared_double_integrator
+
 
 def double_integrator():
-    return jt.OCP(
-        lambda x, u, p: jnp.array([x[1], u[0]]), lambda x, u, p: 0.5 * u[0] ** 2, 2, 1,
-        initial_state=[0, 0], final_state=[1, 0], tf_bounds=(1, 1),
-    )  # fmt: skip
+    return shared_double_integrator(tf_bounds=(1, 1))
 
 
 def with_nodes(solution, problem, mesh, tf, states):

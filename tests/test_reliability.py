@@ -29,6 +29,8 @@ from jaxtraj.transcription import MAX_NLP_BYTES, nlp_bytes
 from jaxtraj.uav import DEFAULT_TIME_WEIGHT, keep_out_excess, uav_problem
 from jaxtraj.worlds import WorldError, _data_dir, world_from_dict
 
+from helpers import double_integrator
+
 
 def shipped(name="simple2"):
     return json.loads((_data_dir() / f"{name}.json").read_text())
@@ -193,8 +195,7 @@ def test_bad_ipopt_option_is_refused_naming_it(options, message):
 
 def test_library_refuses_a_bad_option_before_the_path_and_compile():
     calls = []
-    problem = OCP(dynamics=lambda x, u, p: jnp.array([x[1], u[0]]), running_cost=lambda x, u, p: u[0] ** 2,
-                  n_states=2, n_controls=1, initial_state=[0, 0], final_state=[1, 0], tf_bounds=(1, 1))  # fmt: skip
+    problem = double_integrator(tf_bounds=(1, 1))
     with pytest.raises(OptionError, match="unknown option"):
         solve(problem, Mesh.single(5), options={"no_such_option": 1}, monitor=calls.append)
     with pytest.raises(OptionError, match="takes a number"):
@@ -412,14 +413,13 @@ def test_heartbeat_shows_iteration_and_objective():
     assert log.text.endswith("\n") and "\r" not in log.text
 
 
-def _double_integrator():
-    return OCP(dynamics=lambda x, u, p: jnp.array([x[1], u[0]]), running_cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2,
-               n_states=2, n_controls=1, initial_state=[0, 0], final_state=[1, 0], tf_bounds=(0.1, 10.0))  # fmt: skip
+def _free_time_double_integrator():
+    return double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0))
 
 
 def test_monitor_sees_every_iteration():
     seen = []
-    sol = solve(_double_integrator(), Mesh.single(8), monitor=seen.append)
+    sol = solve(_free_time_double_integrator(), Mesh.single(8), monitor=seen.append)
     assert sol.success and [it.iteration for it in seen] == list(range(sol.iterations + 1))
     assert seen[-1].objective == pytest.approx(sol.objective, rel=1e-6)
 
@@ -427,9 +427,9 @@ def test_monitor_sees_every_iteration():
 def test_a_stop_request_ends_ipopt_and_the_refinement():
     _interrupt.request()
     try:
-        sol = solve(_double_integrator(), Mesh.single(8))
+        sol = solve(_free_time_double_integrator(), Mesh.single(8))
         assert sol.status == 5 and not sol.success and sol.iterations == 0  # IPOPT's User_Requested_Stop
-        result = refine(_double_integrator(), Mesh.single(8), "simple", "psm", RefinementSettings())
+        result = refine(_free_time_double_integrator(), Mesh.single(8), "simple", "psm", RefinementSettings())
         assert result.stop_reason == "interrupted" and result.iterations == 1 and not result.success
     finally:
         _interrupt.clear()

@@ -6,17 +6,7 @@ import pytest
 
 from jaxtraj import OCP, Guess, Mesh, solve
 
-
-def double_integrator(**kw):
-    return OCP(
-        dynamics=lambda x, u, p: jnp.array([x[1], u[0]]),
-        running_cost=kw.pop("cost", lambda x, u, p: 0.5 * u[0] ** 2),
-        n_states=2,
-        n_controls=1,
-        initial_state=[0.0, 0.0],
-        final_state=[1.0, 0.0],
-        **kw,
-    )
+from helpers import double_integrator
 
 
 @pytest.mark.parametrize("mesh", [Mesh.single(5), Mesh.single(12), Mesh((4, 5, 6))], ids=["N5", "N12", "3seg"])

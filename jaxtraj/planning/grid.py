@@ -86,9 +86,6 @@ class GridMap:
         c = tuple(int(v) for v in cell)
         return len(c) == self.dimension and all(0 <= v < n for v, n in zip(c, self.shape))
 
-    def is_free(self, cell) -> bool:
-        return self.inside(cell) and not self.blocked[tuple(int(v) for v in cell)]
-
     def check_cell(self, cell, label: str) -> tuple[int, ...]:
         """``cell`` as a tuple; raises :class:`PlanningError` if it is outside the grid or blocked."""
         c = tuple(int(v) for v in np.asarray(cell).ravel())
