@@ -45,7 +45,7 @@ from . import quadrotor
 from .guess import Guess
 from .quadrotor import CRAZYFLIE, Crazyflie
 
-__all__ = ["LEVELS", "SPLINE_CHUNK", "waypoint_times", "position_spline", "flat_outputs", "spline_outputs", "check_level", "path_guess"]
+__all__ = ["LEVELS", "SPLINE_CHUNK", "SPLINE_KNOTS", "waypoint_times", "position_spline", "flat_outputs", "spline_outputs", "check_level", "path_guess"]
 
 LEVELS = ("position", "velocity", "orientation", "angular_rate")
 
@@ -96,9 +96,11 @@ def position_spline(
     return knots, coefficients
 
 
-def _piecewise_cubic(knots: jax.Array, coefficients: jax.Array, t: jax.Array) -> jax.Array:
-    """``r(t)`` (3,) of a :func:`position_spline` at a scalar ``t``, differentiable in JAX."""
-    i = jnp.clip(jnp.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
+def _piecewise_cubic(knots: jax.Array, coefficients: jax.Array, t: jax.Array, n_knots=None) -> jax.Array:
+    """``r(t)`` (3,) of a :func:`position_spline` at a scalar ``t``, differentiable in JAX; only the
+    first ``n_knots`` knots are the spline's (default all; the rest pad it, see :func:`spline_outputs`)."""
+    last = knots.size - 2 if n_knots is None else n_knots - 2
+    i = jnp.clip(jnp.searchsorted(knots, t, side="right") - 1, 0, last)
     c, s = coefficients[:, i], t - knots[i]
     return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
 
@@ -161,22 +163,32 @@ def flat_outputs(position: PositionFunction, times: np.ndarray, model: Crazyflie
 
 
 SPLINE_CHUNK = 64
+#: knots of the compiled spline kernel: a path's knots are padded to this many (or the next power
+#: of two above), so a new path compiles nothing
+SPLINE_KNOTS = 64
 
 
 @jax.jit
-def _spline_chunk(knots, coefficients, times, mass, g, inertia):
-    position = partial(_piecewise_cubic, knots, coefficients)
+def _spline_chunk(knots, coefficients, n_knots, times, mass, g, inertia):
+    position = partial(_piecewise_cubic, knots, coefficients, n_knots=n_knots)
     return jax.vmap(lambda t: _flat_at(position, t, mass, g, inertia))(times)
 
 
 def spline_outputs(
     knots: np.ndarray, coefficients: np.ndarray, times: np.ndarray, model: Crazyflie = CRAZYFLIE
 ) -> dict[str, np.ndarray]:
-    """:func:`flat_outputs` of a :func:`position_spline` at ``times`` (K,), compiled once per
-    number of knots: the times go through in padded chunks of :data:`SPLINE_CHUNK`."""
+    """:func:`flat_outputs` of a :func:`position_spline` at ``times`` (K,), compiled once: the
+    times go through in padded chunks of :data:`SPLINE_CHUNK`, and the knots are padded to
+    :data:`SPLINE_KNOTS` (knots after ``t_f`` that no time in ``[0, t_f]`` reaches; the segment
+    index is clipped to the path's own, so the values are those of the unpadded spline)."""
     times = np.atleast_1d(np.asarray(times, dtype=float))
     padded = np.resize(times, -(-times.size // SPLINE_CHUNK) * SPLINE_CHUNK)  # pad by repetition
-    args = jnp.asarray(knots), jnp.asarray(coefficients)
+    knots = np.asarray(knots, dtype=float)
+    size = max(SPLINE_KNOTS, 1 << (knots.size - 1).bit_length())
+    extra = size - knots.size
+    knots_padded = np.concatenate([knots, knots[-1] + 1.0 + np.arange(extra)])
+    coefficients_padded = np.concatenate([np.asarray(coefficients, float), np.zeros((4, extra, 3))], axis=1)
+    args = jnp.asarray(knots_padded), jnp.asarray(coefficients_padded), jnp.asarray(knots.size)
     params = model.mass, model.g, jnp.asarray(model.inertia)
     chunks = [
         _spline_chunk(*args, jnp.asarray(padded[i : i + SPLINE_CHUNK]), *params)
