@@ -184,10 +184,11 @@ def check_plan(
     *,
     time_weight: float,
     retry: Sequence[str] = (),
-) -> tuple[OCP, dict[str, Any], int]:
+) -> tuple[OCP, dict[str, Any], int, list[tuple[str, bool]]]:
     """Check :func:`plan_trajectory`'s arguments before any work; returns the problem, the typed
-    IPOPT options and the points of the first mesh. Raises as :func:`plan_trajectory` does
-    before its path search (``ValueError`` naming the argument)."""
+    IPOPT options, the points of the first mesh and the guesses to try, ``(level, control)``
+    each, the first one's first. Raises as :func:`plan_trajectory` does before its path search
+    (``ValueError`` naming the argument)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if init not in INITS:
@@ -197,14 +198,13 @@ def check_plan(
     if points is not None and (isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS):
         raise ValueError(f"points must be an integer >= {MIN_POINTS} (or None: settings.min_points), got {points!r}")
     check_guess(guess, control)
-    for spec in retry:
-        parse_guess(spec)
+    attempts = [(guess, control)] + [parse_guess(spec) for spec in retry]
     typed = check_options(options)
     problem = uav_problem(world, model, time_weight=time_weight)
     n_points = settings.min_points if points is None else int(points)
     # the first NLP at its largest: every obstacle at every node and interval check point
     check_size(problem, Mesh.single(n_points), check_rows=problem.n_path * settings.interval_checks * (n_points - 1))
-    return problem, typed, n_points
+    return problem, typed, n_points, attempts
 
 
 def plan_trajectory(
@@ -255,9 +255,8 @@ def plan_trajectory(
         PlanningError: no grid path from the start to the goal.
     """
     start = time.perf_counter()
-    problem, options, n_points = check_plan(world, method, guess, init, control, settings, points, model, options,
-                                            time_weight=time_weight, retry=retry)  # fmt: skip
-    attempts = [(guess, control)] + [parse_guess(spec) for spec in retry]
+    problem, options, n_points, attempts = check_plan(world, method, guess, init, control, settings, points, model,
+                                                      options, time_weight=time_weight, retry=retry)  # fmt: skip
     t_path = time.perf_counter()
     path = plan(world, "lazy-theta", clearance=clearance_path)
     path_s = time.perf_counter() - t_path

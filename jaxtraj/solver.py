@@ -101,8 +101,7 @@ def solve(
     """
     start = time.perf_counter()
     options = check_options(options)
-    check_size(problem, mesh, path_rows=None if node_rows is None else int(np.sum(node_rows)),
-               check_rows=0 if checks is None else len(checks))  # fmt: skip
+    check_size(problem, mesh, node_rows=node_rows, check_rows=0 if checks is None else len(checks))
     guess = resolve_guess(problem, guess)
     # first use of a problem: pattern detection compiles the node kernels
     patterns, compile_s = _patterns(problem)

@@ -228,33 +228,38 @@ class NLP:
 MAX_NLP_BYTES = 2 * 2**30
 
 
-def nlp_bytes(problem: OCP, mesh: Mesh, *, path_rows: int | None = None, check_rows: int = 0) -> int:
+def _node_path_rows(problem: OCP, mesh: Mesh, node_rows: np.ndarray | None) -> int:
+    """Path rows at the nodes: those of the mask ``node_rows``, or every row at every node."""
+    return problem.n_path * mesh.n_nodes if node_rows is None else int(np.sum(node_rows))
+
+
+def nlp_bytes(problem: OCP, mesh: Mesh, *, node_rows: np.ndarray | None = None, check_rows: int = 0) -> int:
     """Estimated memory (bytes) of solving ``problem`` on ``mesh``, before anything is built.
 
     The dominant terms: the linear solver's fill of each segment's KKT block, which the dense
     differentiation matrix makes dense, ``8 (N_k n_w)^2`` per segment of ``N_k`` points, and the
     Jacobian triplets (16 bytes per nonzero): ``n_x N_k (N_k - 1)`` differentiation entries per
-    segment, ``n_x n_w`` per collocation point, and at most ``n_w`` per node path row (``path_rows``;
-    default every row at every node) and ``n_w`` per node of its segment for each check row.
+    segment, ``n_x n_w`` per collocation point, and at most ``n_w`` per node path row (those of the
+    mask ``node_rows``; default every row at every node) and ``n_w`` per node of its segment for
+    each of the ``check_rows``.
     """
     nx, nw = problem.n_states, problem.n_states + problem.n_controls
-    rows = problem.n_path * mesh.n_nodes if path_rows is None else path_rows
     jacobian = sum(nx * n * (n - 1) + n * nx * nw for n in mesh.points)
-    jacobian += rows * nw + check_rows * nw * max(mesh.points)
+    jacobian += _node_path_rows(problem, mesh, node_rows) * nw + check_rows * nw * max(mesh.points)
     factor = sum((n * nw) ** 2 for n in mesh.points)
     return 8 * factor + 16 * jacobian
 
 
-def check_size(problem: OCP, mesh: Mesh, *, path_rows: int | None = None, check_rows: int = 0) -> None:
+def check_size(problem: OCP, mesh: Mesh, *, node_rows: np.ndarray | None = None, check_rows: int = 0) -> None:
     """Raise ``ValueError`` when :func:`nlp_bytes` exceeds :data:`MAX_NLP_BYTES`, naming the mesh
     and the path rows, before any work (a 100 000-point segment would otherwise run for a minute
     and die allocating 75 GiB)."""
-    need = nlp_bytes(problem, mesh, path_rows=path_rows, check_rows=check_rows)
+    need = nlp_bytes(problem, mesh, node_rows=node_rows, check_rows=check_rows)
     if need > MAX_NLP_BYTES:
-        rows = problem.n_path * mesh.n_nodes if path_rows is None else path_rows
+        rows = _node_path_rows(problem, mesh, node_rows) + check_rows
         raise ValueError(
             f"the NLP would need about {need / 2**30:.3g} GiB (limit {MAX_NLP_BYTES / 2**30:g} GiB): "
-            f"{mesh.n_segments} segment(s) of up to {max(mesh.points)} points, {rows + check_rows} path rows "
+            f"{mesh.n_segments} segment(s) of up to {max(mesh.points)} points, {rows} path rows "
             f"({problem.n_path} per node); use fewer points per segment (more segments) or fewer obstacles"
         )
 
@@ -279,8 +284,8 @@ def transcribe(
         node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
         checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).
     """
-    check_size(problem, mesh, path_rows=None if node_rows is None else int(np.sum(node_rows)),
-               check_rows=0 if checks is None else len(checks))  # fmt: skip
+    checks = CheckPoints.empty() if checks is None else checks
+    check_size(problem, mesh, node_rows=node_rows, check_rows=len(checks))
     if not 0.0 <= min_fraction * mesh.n_segments < 1.0:
         raise ValueError(f"min_fraction must be in [0, 1/S) for S = {mesh.n_segments} segments, got {min_fraction}")
     if node_rows is None:
@@ -288,7 +293,6 @@ def transcribe(
     node_rows = np.asarray(node_rows, dtype=bool)
     if node_rows.shape != (mesh.n_nodes, problem.n_path):
         raise ValueError(f"node_rows must have shape ({mesh.n_nodes}, {problem.n_path}), got {node_rows.shape}")
-    checks = CheckPoints.empty() if checks is None else checks
     checks.validate(mesh, problem.n_path)
     nx, nu = problem.n_states, problem.n_controls
     nw = nx + nu

@@ -173,11 +173,7 @@ def clearance(world: World, positions) -> np.ndarray:
     """Signed clearance (m) of positions ``(K, 3)``: distance to the nearest obstacle centre
     (xy for columns, xyz for spheres) minus the keep-out radius; negative means inside.
     Returns ``(K,)``; ``+inf`` where the world has no obstacles."""
-    p = np.atleast_2d(np.asarray(positions, dtype=float))[:, : world.dimension]
-    if len(world.obstacle_centres) == 0:
-        return np.full(len(p), np.inf)
-    distance, _ = cKDTree(world.obstacle_centres).query(p)
-    return distance - world.keep_out_radius
+    return world.nearest_obstacle(positions)[0] - world.keep_out_radius
 
 
 def keep_out_excess(world: World, positions) -> np.ndarray:

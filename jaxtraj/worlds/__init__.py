@@ -87,19 +87,24 @@ class World:
         """Fractional cell coordinates of metric points (..., dimension)."""
         return (np.asarray(points, dtype=float)[..., : self.dimension] - self.origin) / self.cell_size
 
+    def nearest_obstacle(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Distance (m) from each point ``(K, >= dimension)`` to the nearest obstacle centre (xy for
+        columns, xyz for spheres) and that obstacle's index; ``+inf`` and ``-1`` without obstacles."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))[:, : self.dimension]
+        if len(self.obstacle_centres) == 0:
+            return np.full(len(p), np.inf), np.full(len(p), -1)
+        return cKDTree(self.obstacle_centres).query(p)
+
     def check_endpoints(self) -> None:
         """Raise :class:`WorldError` when the start or goal lies within the keep-out radius of an
         obstacle: no trajectory from or to it can keep the clearance the optimiser imposes."""
-        if len(self.obstacle_centres) == 0:
-            return
-        tree = cKDTree(self.obstacle_centres)
-        for label, point in (("start", self.start), ("goal", self.goal)):
-            distance, nearest = tree.query(point[: self.dimension])
-            if distance < self.keep_out_radius:
+        distance, nearest = self.nearest_obstacle([self.start, self.goal])
+        for label, point, d, k in zip(("start", "goal"), (self.start, self.goal), distance, nearest):
+            if d < self.keep_out_radius:
                 raise WorldError(
                     f"world {self.source or self.name}: {label} {np.round(point, 6).tolist()} lies within the keep-out radius "
-                    f"{self.keep_out_radius:.3g} m of the obstacle at cell {self.obstacle_cells[nearest].tolist()} "
-                    f"({distance:.3g} m from its centre): no trajectory can start or end there"
+                    f"{self.keep_out_radius:.3g} m of the obstacle at cell {self.obstacle_cells[k].tolist()} "
+                    f"({d:.3g} m from its centre): no trajectory can start or end there"
                 )
 
     def with_altitude(self, points_xy) -> np.ndarray:
@@ -248,17 +253,10 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
     for label, point in (("start", start), ("goal", goal)):
         if np.any(point < bounds[:, 0]) or np.any(point > bounds[:, 1]):
             raise WorldError(f"world {where}: {label} {point.tolist()} lies outside the position bounds")
-        if len(centres):
-            distance, nearest = cKDTree(centres).query(point[:dim])
-            if distance < radius:
-                raise WorldError(
-                    f"world {where}: {label} {point.tolist()} lies inside the obstacle at cell "
-                    f"{obstacle_cells[nearest].tolist()} ({distance:.3g} m from its centre, radius {radius:.3g} m)"
-                )
     notes = data.get("notes", [])
     if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
         raise WorldError(f"world {where}: 'notes' must be a list of strings")
-    return World(
+    world = World(
         name=name,
         dimension=dim,
         grid=grid,
@@ -280,6 +278,14 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
         notes=tuple(notes),
         source=where,
     )
+    distance, nearest = world.nearest_obstacle([start, goal])
+    for label, point, d, k in zip(("start", "goal"), (start, goal), distance, nearest):
+        if d < radius:
+            raise WorldError(
+                f"world {where}: {label} {point.tolist()} lies inside the obstacle at cell "
+                f"{obstacle_cells[k].tolist()} ({d:.3g} m from its centre, radius {radius:.3g} m)"
+            )
+    return world
 
 
 def load_world(name_or_path: str | Path) -> World:
