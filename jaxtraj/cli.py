@@ -318,10 +318,10 @@ def _solve(args, ready: Callable[[], None]) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     if args.plot:
-        from .plot import plot_trajectory_xy
+        from .plot import plot_trajectory_xy, save
 
         waypoints = None if args.guess == "simple" else path.waypoints_m
-        print(f"wrote {plot_trajectory_xy(solution, world, args.plot, waypoints=waypoints)}")
+        print(f"wrote {save(plot_trajectory_xy(solution, world, waypoints=waypoints), args.plot)}")
     return EXIT_OK if report["success"] else EXIT_FAILED
 
 
@@ -404,9 +404,9 @@ def _plan(args, ready: Callable[[], None]) -> int:
     if stop == "interrupted":
         return EXIT_INTERRUPTED
     if args.plot:
-        from .plot import plot_plan
+        from .plot import plot_plan, save
 
-        print(f"wrote {plot_plan(result, args.plot)}")
+        print(f"wrote {save(plot_plan(result), args.plot)}")
     return EXIT_OK if result.success else EXIT_FAILED
 
 
@@ -443,10 +443,10 @@ def _levels(args, ready: Callable[[], None]) -> int:
     if any(r["status"] == "interrupted" for r in rows) or len(rows) < len(configs):
         return EXIT_INTERRUPTED
     if args.plot:
-        from .plot import plot_trajectories
+        from .plot import plot_trajectories, save
 
         labels = [f"{r['method']} {r['level']}" for r in rows]
-        print(f"wrote {plot_trajectories(results, args.plot, labels, columns=len(args.methods))}")
+        print(f"wrote {save(plot_trajectories(results, labels=labels, columns=len(args.methods)), args.plot)}")
     return EXIT_OK if all(r["status"] == "ok" for r in rows) else EXIT_FAILED
 
 
@@ -463,9 +463,9 @@ def _path(args, ready: Callable[[], None]) -> int:
     )
     _write_json(args.json, path.as_dict())
     if args.plot:
-        from .plot import plot_path
+        from .plot import plot_path, save
 
-        print(f"wrote {plot_path(path, world, args.plot)}")
+        print(f"wrote {save(plot_path(path, world), args.plot)}")
     return EXIT_OK
 
 

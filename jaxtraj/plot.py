@@ -1,28 +1,40 @@
-"""Matplotlib figures of worlds, paths and trajectories (metres, top view)."""
+"""Matplotlib figures of worlds, paths and trajectories (metres, top view).
+
+Every function returns a :class:`matplotlib.figure.Figure` and touches no global state: the
+figures are made without :mod:`matplotlib.pyplot`, so importing this module selects no backend
+and keeps no figure alive. A notebook displays a returned figure inline; :func:`save` writes one
+to a file (atomically, :func:`jaxtraj.output.save_figure`). The single-panel functions take
+``ax=`` to draw into an existing axes (of any figure) instead of a new figure.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
 
-matplotlib.use("Agg")  # figures are written to files; no display is needed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, Rectangle  # noqa: E402
+from .output import save_figure
+from .solution import Solution, dense_times
+from .worlds import World
 
-from .output import save_figure  # noqa: E402
-from .solution import Solution, dense_times  # noqa: E402
-from .worlds import World  # noqa: E402
-
-__all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_trajectories"]
+__all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_trajectories", "save"]
 
 
-def _save(fig, out: str | Path, dpi: int = 120) -> Path:
-    try:
-        return save_figure(fig, out, dpi=dpi, bbox_inches="tight")
-    finally:
-        plt.close(fig)
+def save(fig: Figure, out: str | Path) -> Path:
+    """Write ``fig`` to ``out`` (format from the suffix, tight bounding box, the figure's dpi)
+    and return the path."""
+    return save_figure(fig, out, bbox_inches="tight")
+
+
+def _axes(ax: Axes | None, figsize=(6, 6), dpi: int = 120) -> tuple[Figure, Axes]:
+    if ax is not None:
+        return ax.get_figure(), ax
+    fig = Figure(figsize=figsize, dpi=dpi)
+    return fig, fig.subplots()
 
 
 def draw_world(ax, world: World, grid: bool = True) -> None:
@@ -46,11 +58,12 @@ def draw_world(ax, world: World, grid: bool = True) -> None:
     ax.set_ylabel("y [m]")
 
 
-def plot_trajectory_xy(solution: Solution, world: World, path: str | Path, waypoints=None, title: str = "") -> Path:
+def plot_trajectory_xy(
+    solution: Solution, world: World, *, waypoints=None, title: str = "", ax: Axes | None = None
+) -> Figure:
     """Top view of a solution: the interpolated trajectory coloured by speed, its nodes,
-    the obstacles with keep-out circles, and optionally the planned ``waypoints`` ``(K, >=2)``.
-    Writes a PNG to ``path`` and returns it."""
-    fig, ax = plt.subplots(figsize=(6, 6))
+    the obstacles with keep-out circles, and optionally the planned ``waypoints`` ``(K, >=2)`` (m)."""
+    fig, ax = _axes(ax)
     draw_world(ax, world)
     if waypoints is not None:
         wp = np.asarray(waypoints)
@@ -60,12 +73,12 @@ def plot_trajectory_xy(solution: Solution, world: World, path: str | Path, waypo
     status = "converged" if solution.success else f"NOT converged: {solution.message[:40]}"
     ax.set_title(title or f"{world.name}: J = {solution.objective:.3g}, t_f = {solution.tf:.2f} s ({status})", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
-    return _save(fig, path)
+    return fig
 
 
-def plot_path(path, world: World, out: str | Path) -> Path:
-    """Top view of a planned :class:`~jaxtraj.planning.Path` on its world's grid. Writes a PNG."""
-    fig, ax = plt.subplots(figsize=(6, 6))
+def plot_path(path, world: World, *, ax: Axes | None = None) -> Figure:
+    """Top view of a planned :class:`~jaxtraj.planning.Path` on its world's grid."""
+    fig, ax = _axes(ax)
     draw_world(ax, world)
     wp = np.asarray(path.waypoints_m)
     ax.plot(wp[:, 0], wp[:, 1], "-o", color="tab:blue", ms=4, lw=1.5, label=f"{path.algorithm} path", zorder=4)
@@ -75,7 +88,7 @@ def plot_path(path, world: World, out: str | Path) -> Path:
         fontsize=9,
     )
     ax.legend(loc="upper left", fontsize=7)
-    return _save(fig, out)
+    return fig
 
 
 def _draw_speed(ax, fig, solution: Solution) -> None:
@@ -85,15 +98,15 @@ def _draw_speed(ax, fig, solution: Solution) -> None:
     fig.colorbar(sc, ax=ax, label="speed [m/s]", shrink=0.7)
 
 
-def plot_plan(result, out: str | Path) -> Path:
+def plot_plan(result) -> Figure:
     """The paper's three views and the diagnostics of a :class:`~jaxtraj.pipeline.PlanResult`:
     (a) path on the grid, (b) trajectory coloured by speed, (c) collocation nodes with the
     keep-out circles and the closest approach to an obstacle marked, (d) position and velocity
     against time with the speed bounds,
-    (e) controls against their bounds, (f) ``eps_a`` per interval with segment boundaries.
-    Writes one PNG and returns its path."""
+    (e) controls against their bounds, (f) ``eps_a`` per interval with segment boundaries."""
     world, sol, err = result.world, result.solution, result.refinement.error
-    fig, axes = plt.subplots(2, 3, figsize=(17, 10))
+    fig = Figure(figsize=(17, 10), dpi=100)
+    axes = fig.subplots(2, 3)
     (a, b, c), (d, e, f) = axes
     draw_world(a, world)
     wp = result.path.waypoints_m
@@ -135,7 +148,7 @@ def plot_plan(result, out: str | Path) -> Path:
     e.legend(fontsize=7)
     starts = np.concatenate([it[:, 0] for it in err.interval_times])
     widths = np.concatenate([np.diff(it, axis=1)[:, 0] for it in err.interval_times])
-    f.bar(starts, np.concatenate(err.absolute), width=widths, align="edge", color=plt.cm.tab10(segments % 10))
+    f.bar(starts, np.concatenate(err.absolute), width=widths, align="edge", color=matplotlib.colormaps["tab10"](segments % 10))
     for tb in sol.break_times[1:-1]:
         f.axvline(tb, color="k", lw=0.8, ls="--")
     f.axhline(result.refinement.history[-1].abs_error_max, color="tab:red", lw=0.8, label="eps_a,max")
@@ -145,18 +158,19 @@ def plot_plan(result, out: str | Path) -> Path:
     f.legend(fontsize=7)
     status = "converged" if result.success else "NOT converged"
     fig.suptitle(f"{world.name}: {result.method.upper()}, guess {result.guess}, {result.init}-segment init ({status})")
-    return _save(fig, out, dpi=100)
+    return fig
 
 
-def plot_trajectories(results, out: str | Path, labels=None, columns: int = 3) -> Path:
+def plot_trajectories(results, *, labels=None, columns: int = 3) -> Figure:
     """Top views of several :class:`~jaxtraj.pipeline.PlanResult` side by side (the paper's
     Figs. 3–4): world, Lazy Theta* path (dashed) and trajectory coloured by speed, one panel
     each, titled with ``labels`` (default: method and guess), J and the stop reason. ``None``
-    entries (runs that raised) get an empty panel. Writes one PNG and returns its path."""
+    entries (runs that raised) get an empty panel."""
     results = list(results)
     labels = labels or [f"{r.method.upper()} {r.guess}" if r else "error" for r in results]
     rows = -(-len(results) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(5.5 * columns, 5 * rows), squeeze=False)
+    fig = Figure(figsize=(5.5 * columns, 5 * rows), dpi=90)
+    axes = fig.subplots(rows, columns, squeeze=False)
     for ax, result, label in zip(axes.flat, results, labels):
         if result is None:
             ax.set_title(f"{label}: no result", fontsize=9)
@@ -169,4 +183,4 @@ def plot_trajectories(results, out: str | Path, labels=None, columns: int = 3) -
         ax.set_title(f"{label}\nJ = {result.solution.objective:.4g}, t_f = {result.solution.tf:.3g} s ({status})", fontsize=9)
     for ax in list(axes.flat)[len(results):]:
         ax.axis("off")
-    return _save(fig, out, dpi=90)
+    return fig
