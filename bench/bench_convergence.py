@@ -3,7 +3,7 @@
 Each run is the full pipeline (Lazy Theta* path, guess clipped into the bounds, mesh refinement
 to eps_a,max <= 1e-2 and a collision-free dense check, at most 10 iterations) with a wall-clock
 cap per run. ``--no-dual-warm-start`` and ``--interval-checks 0`` switch off the two convergence
-aids of :class:`~jaxtraj.refine.RefinementSettings`, to measure what each buys. All runs share
+aids of :class:`~jaxtraj.refinement.RefinementSettings`, to measure what each buys. All runs share
 one process.
 
 Writes ``<out>/convergence[_<tag>].md`` and ``.csv`` (the :data:`jaxtraj.study.COLUMNS` plus the
@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 from jaxtraj.cache import enable_compilation_cache
-from jaxtraj.refine import RefinementSettings
+from jaxtraj.refinement import RefinementSettings
 from jaxtraj.study import COLUMNS, Config, markdown_table, run_grid, write_csv
 from jaxtraj.worlds import available_worlds, load_world
 
@@ -34,7 +34,7 @@ TABLE = ("world", "init", "level", "method", "status", "iterations", "ipopt_iter
 
 
 def grid(worlds) -> list[Config]:
-    return [Config(w, init, level, True, method) for w in worlds for init, method in SHAPES for level in PATH_LEVELS]
+    return [Config(world=w, init=init, level=level, constraints=True, method=method) for w in worlds for init, method in SHAPES for level in PATH_LEVELS]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,17 +26,17 @@ import sys
 from pathlib import Path
 
 from jaxtraj.cache import enable_compilation_cache
-from jaxtraj.refine import RefinementSettings
+from jaxtraj.refinement import RefinementSettings
 from jaxtraj.study import COLUMNS, Config, markdown_table, paper_grid, run_grid, write_csv
 
 HERE = Path(__file__).resolve().parent
 PAPER = HERE / "paper_tables.csv"
 
 QUICK = [
-    Config("random_columns", "single", "simple", False, "psm"),
-    Config("random_columns", "single", "position", True, "psem"),
-    Config("random_columns", "single", "angular_rate+control", True, "psm"),
-    Config("random_columns", "multi", "orientation", True, "psem"),
+    Config(world="random_columns", init="single", level="simple", constraints=False, method="psm"),
+    Config(world="random_columns", init="single", level="position", constraints=True, method="psem"),
+    Config(world="random_columns", init="single", level="angular_rate+control", constraints=True, method="psm"),
+    Config(world="random_columns", init="multi", level="orientation", constraints=True, method="psem"),
 ]
 
 TABLE_COLUMNS = (

@@ -26,7 +26,7 @@ def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
     world = jt.load_world(world_name)
     problem = jt.uav_problem(world)
     guess = jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal)
-    sols = [jt.solve(problem, mesh, guess, {"max_wall_time": 30.0}) for _ in range(repeats)]
+    sols = [jt.solve(problem, mesh, guess, options={"max_wall_time": 30.0}) for _ in range(repeats)]
     first, rest = sols[0], sols[1:] or sols
     solve_s = statistics.median(s.timings.solve_s for s in rest)
     callback_s = statistics.median(s.timings.callback_s for s in rest)

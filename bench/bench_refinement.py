@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 
-from jaxtraj.refine import RefinementSettings
+from jaxtraj.refinement import RefinementSettings
 from jaxtraj.study import markdown_table, paper_grid, run_config
 
 COLUMNS = ("world", "method", "level", "status", "iterations", "criterion", "abs_error", "points",
@@ -48,7 +48,7 @@ def main() -> None:
     configs = paper_grid(levels=("simple", "position"), inits=("single",), constraints=(True,))
     print("\n".join(markdown_table([], COLUMNS).splitlines()[:2]), flush=True)
     for config in configs:
-        runs = [run_config(config, settings)[0] for _ in range(args.repeats)]
+        runs = [run_config(config, settings=settings)[0] for _ in range(args.repeats)]
         row = dict(runs[-1], total_s=statistics.median(r["total_s"] for r in runs))
         print(markdown_table([row], COLUMNS).splitlines()[-1], flush=True)
     print(f"\n({platform.machine()}, Python {platform.python_version()}, median of {args.repeats}; one process)")

@@ -143,7 +143,7 @@ def main() -> None:
             guess, cases = jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal), CASES
         for method, segments, points in cases:
             mesh = jt.Mesh.uniform(segments, points)
-            ours = [jt.solve(problem, mesh, guess, options) for _ in range(args.repeats)]
+            ours = [jt.solve(problem, mesh, guess, options=options) for _ in range(args.repeats)]
             t0 = time.perf_counter()
             nlp = build_nlp(problem, mesh, time_scale=guess.tf)
             solver = casadi_solver(nlp, options)

@@ -13,7 +13,7 @@ Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless alrea
 * ``XLA_FLAGS += --xla_cpu_max_isa=AVX2``: XLA targets no wider ISA.
 
 This does not make a fragile solve robust (the refinement loop's aids do that, see
-:mod:`jaxtraj.refine`); it is meant to make a result the same bits on other CPUs of the family
+:mod:`jaxtraj.refinement`); it is meant to make a result the same bits on other CPUs of the family
 (verified only on one Intel Xeon, where it changes the iteration path and repeats exactly; no
 second CPU type was available). It has no
 effect on a library already loaded when jaxtraj is imported (import jaxtraj before NumPy or JAX

@@ -15,7 +15,7 @@ corner of an obstacle between two nodes). Three pieces close that gap:
 * :func:`dense_check` samples a solution's interpolants densely (``per_interval`` points per
   interval between nodes, with a local search around every sampled maximum), measures the
   largest excess of every row, and returns the places ``(t, row)`` where it exceeds a tolerance;
-  the refinement loop imposes rows there and solves again (:mod:`jaxtraj.refine`).
+  the refinement loop imposes rows there and solves again (:mod:`jaxtraj.refinement`).
 
 Required rows live as ``(time, row)`` pairs (:class:`RequiredRows`), which carry over from one
 mesh to the next; :meth:`RequiredRows.place` maps them onto a mesh, as a node row where a time
@@ -31,7 +31,7 @@ import numpy as np
 
 from . import chebyshev
 from .mesh import Mesh
-from .nodes import node_model, node_values
+from .kernels import node_model, node_values
 from .ocp import OCP
 from .solution import dense_times
 

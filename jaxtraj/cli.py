@@ -280,7 +280,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
     from .mesh import Mesh
     from .pipeline import check_guess, make_guess
     from .planning import plan
-    from .refine import RefinementSettings
+    from .refinement import RefinementSettings
     from .solver import solve
     from .transcription import check_size
     from .uav import uav_problem
@@ -297,7 +297,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
     heartbeat = None if args.quiet else _Heartbeat()
     path = plan(world)
     guess = make_guess(args.guess, world, path, problem, control=args.control, constraints=not args.raw)
-    solution = solve(problem, mesh, guess, options, monitor=heartbeat)
+    solution = solve(problem, mesh, guess, options=options, monitor=heartbeat)
     if heartbeat:
         heartbeat.clear()
     report = solve_report(solution, world, guess.label)
@@ -357,15 +357,16 @@ def _plan(args, ready: Callable[[], None]) -> int:
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
     from .pipeline import check_plan, plan_trajectory
     from .quadrotor import CRAZYFLIE
-    from .refine import RefinementSettings
+    from .refinement import RefinementSettings
 
     settings = RefinementSettings(
         tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit, rule=args.rule,
         dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
         interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
-    problem_args = (world, args.method, args.guess, args.init, args.control, settings, None, CRAZYFLIE, dict(args.ipopt))
-    check_plan(*problem_args, time_weight=args.time_weight, retry=args.retry_guess)
+    common = dict(method=args.method, guess=args.guess, init=args.init, control=args.control, settings=settings,
+                  options=dict(args.ipopt), time_weight=args.time_weight, retry=args.retry_guess)  # fmt: skip
+    check_plan(world, points=None, model=CRAZYFLIE, **common)
     ready()
     heartbeat = None if args.quiet else _Heartbeat()
 
@@ -382,9 +383,8 @@ def _plan(args, ready: Callable[[], None]) -> int:
         )
 
     result = plan_trajectory(
-        world, args.method, args.guess, args.init, args.control, not args.raw, settings, clearance_path=args.clearance,
-        options=dict(args.ipopt), progress=None if args.quiet else progress, time_weight=args.time_weight,
-        monitor=heartbeat, retry=args.retry_guess,
+        world, constraints=not args.raw, clearance_path=args.clearance, progress=None if args.quiet else progress,
+        monitor=heartbeat, **common,
     )  # fmt: skip
     if heartbeat:
         heartbeat.clear()
@@ -413,13 +413,13 @@ def _plan(args, ready: Callable[[], None]) -> int:
 def _levels(args, ready: Callable[[], None]) -> int:
     _check_outputs(args)
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
-    from .refine import RefinementSettings
+    from .refinement import RefinementSettings
     from .study import Config, markdown_table, parse_level, run_grid, write_csv
 
     for spec in args.levels:
         parse_level(spec)  # bad specs fail before anything runs
     settings = RefinementSettings(time_limit_s=args.time_limit)
-    configs = [Config(args.world, args.init, spec, not args.raw, m) for spec in args.levels for m in args.methods]
+    configs = [Config(world=args.world, init=args.init, level=spec, constraints=not args.raw, method=m) for spec in args.levels for m in args.methods]
     if args.init == "multi" and "psm" in args.methods:
         raise _UsageError("PSM solves a single segment: --init multi needs --methods psem")
     columns = ("level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",

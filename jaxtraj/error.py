@@ -14,7 +14,7 @@ mean ``eps_a`` of its segment (1 for a segment with no error at all), and the de
 
 All intervals of all segments are evaluated at once: the interpolation and differentiation
 weights of every Simpson point are one sparse matrix per mesh, and ``f`` runs through the
-compiled per-node kernel of :mod:`jaxtraj.nodes` (no compilation per mesh).
+compiled per-node kernel of :mod:`jaxtraj.kernels` (no compilation per mesh).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from . import chebyshev
 from .mesh import Mesh
-from .nodes import node_model, node_values
+from .kernels import node_model, node_values
 from .solution import Solution
 
 __all__ = ["ErrorReport", "SIMPSON_INTERVALS", "simpson_weights", "discretisation_error"]

@@ -210,6 +210,7 @@ def path_guess(
     waypoints: np.ndarray,
     start: np.ndarray,
     goal: np.ndarray,
+    *,
     level: str = "position",
     control: bool = False,
     model: Crazyflie = CRAZYFLIE,

@@ -19,7 +19,7 @@ paper's table measures of the final trajectory, computed on its interpolating po
 
 A plan succeeds only when the refinement loop's three stop conditions hold (IPOPT converged,
 ``eps_a,max <= tolerance``, and the dense check keeps every keep-out zone to within 1 mm);
-see :mod:`jaxtraj.refine`.
+see :mod:`jaxtraj.refinement`.
 """
 
 from __future__ import annotations
@@ -35,9 +35,9 @@ from .levels import LEVELS, check_level, path_guess, waypoint_times
 from .ipopt import IpoptIterate, check_options
 from .mesh import MIN_POINTS, Mesh
 from .ocp import OCP
-from .planning import Path, plan
+from .planning import GridPath, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
-from .refine import METHODS, IterationRecord, Refinement, RefinementSettings, refine
+from .refinement import METHODS, IterationRecord, Refinement, RefinementSettings, refine
 from .solution import bound_excess, dense_times
 from .transcription import check_size
 from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
@@ -70,7 +70,7 @@ class PlanResult:
     """
 
     world: World
-    path: Path
+    path: GridPath
     method: str
     guess: str
     init: str
@@ -88,7 +88,7 @@ class PlanResult:
         return self.refinement.success
 
 
-def initial_mesh(path: Path, init: str, points: int, model: Crazyflie = CRAZYFLIE) -> Mesh:
+def initial_mesh(path: GridPath, init: str, points: int, model: Crazyflie = CRAZYFLIE) -> Mesh:
     """One segment (``single``) or one segment per path leg, sized by the leg times (``multi``)."""
     if init == "single":
         return Mesh.single(points)
@@ -126,8 +126,9 @@ def parse_guess(spec: str) -> tuple[str, bool]:
 def make_guess(
     level: str,
     world: World,
-    path: Path,
+    path: GridPath,
     problem,
+    *,
     model: Crazyflie = CRAZYFLIE,
     control: bool = False,
     constraints: bool = True,
@@ -142,7 +143,7 @@ def make_guess(
     if level == "simple":
         guess = simple_guess(problem)
     else:
-        guess = path_guess(path.waypoints_m, world.start, world.goal, level, control, model)
+        guess = path_guess(path.waypoints_m, world.start, world.goal, level=level, control=control, model=model)
     return constrain(guess, problem) if constraints else guess
 
 
@@ -173,6 +174,7 @@ def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
 
 def check_plan(
     world: World,
+    *,
     method: str,
     guess: str,
     init: str,
@@ -181,7 +183,6 @@ def check_plan(
     points: int | None,
     model: Crazyflie,
     options: Mapping[str, Any] | None,
-    *,
     time_weight: float,
     retry: Sequence[str] = (),
 ) -> tuple[OCP, dict[str, Any], int, list[tuple[str, bool]]]:
@@ -200,7 +201,7 @@ def check_plan(
     check_guess(guess, control)
     attempts = [(guess, control)] + [parse_guess(spec) for spec in retry]
     typed = check_options(options)
-    problem = uav_problem(world, model, time_weight=time_weight)
+    problem = uav_problem(world, model=model, time_weight=time_weight)
     n_points = settings.min_points if points is None else int(points)
     # the first NLP at its largest: every obstacle at every node and interval check point
     check_size(problem, Mesh.single(n_points), check_rows=problem.n_path * settings.interval_checks * (n_points - 1))
@@ -209,6 +210,7 @@ def check_plan(
 
 def plan_trajectory(
     world: World,
+    *,
     method: str = "psem",
     guess: str = "position",
     init: str = "single",
@@ -220,7 +222,6 @@ def plan_trajectory(
     model: Crazyflie = CRAZYFLIE,
     options: Mapping[str, Any] | None = None,
     progress: Callable[[int, IterationRecord], None] | None = None,
-    *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
     monitor: Callable[[IpoptIterate], None] | None = None,
     retry: Sequence[str] = (),
@@ -255,8 +256,8 @@ def plan_trajectory(
         PlanningError: no grid path from the start to the goal.
     """
     start = time.perf_counter()
-    problem, options, n_points, attempts = check_plan(world, method, guess, init, control, settings, points, model,
-                                                      options, time_weight=time_weight, retry=retry)  # fmt: skip
+    problem, options, n_points, attempts = check_plan(world, method=method, guess=guess, init=init, control=control, settings=settings, points=points, model=model,
+                                                      options=options, time_weight=time_weight, retry=retry)  # fmt: skip
     t_path = time.perf_counter()
     path = plan(world, "lazy-theta", clearance=clearance_path)
     path_s = time.perf_counter() - t_path
@@ -264,9 +265,9 @@ def plan_trajectory(
     guess_s, history, retries = 0.0, [], []
     for k, (level, with_control) in enumerate(attempts):
         t0 = time.perf_counter()
-        first_guess = make_guess(level, world, path, problem, model, with_control, constraints)
+        first_guess = make_guess(level, world, path, problem, model=model, control=with_control, constraints=constraints)
         guess_s += time.perf_counter() - t0
-        refinement = refine(problem, mesh, first_guess, method, settings, options, progress, monitor=monitor)
+        refinement = refine(problem, mesh, first_guess, method=method, settings=settings, options=options, progress=progress, monitor=monitor)
         history += refinement.history
         if refinement.success or refinement.stop_reason == "interrupted" or k == len(attempts) - 1:
             break

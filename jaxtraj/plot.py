@@ -77,7 +77,7 @@ def plot_trajectory_xy(
 
 
 def plot_path(path, world: World, *, ax: Axes | None = None) -> Figure:
-    """Top view of a planned :class:`~jaxtraj.planning.Path` on its world's grid."""
+    """Top view of a planned :class:`~jaxtraj.planning.GridPath` on its world's grid."""
     fig, ax = _axes(ax)
     draw_world(ax, world)
     wp = np.asarray(path.waypoints_m)

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import chebyshev
 from .mesh import Mesh
-from .nodes import node_model, node_values
+from .kernels import node_model, node_values
 from .ocp import OCP
 
 __all__ = ["Solution", "Timings", "Metrics", "dense_times", "bound_excess", "compute_metrics"]

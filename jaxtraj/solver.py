@@ -15,7 +15,7 @@ from .ipopt import IpoptIterate, check_options, run_ipopt
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution, Timings, compute_metrics, dense_times
-from .nodes import BlockPatterns, block_patterns
+from .kernels import BlockPatterns, block_patterns
 from .transcription import NLP, check_size, transcribe
 from .warmstart import carry_multipliers
 
@@ -67,8 +67,8 @@ def solve(
     problem: OCP,
     mesh: Mesh,
     guess: Guess | str = "simple",
-    options: Mapping[str, Any] | None = None,
     *,
+    options: Mapping[str, Any] | None = None,
     warm_start: Solution | None = None,
     node_rows: np.ndarray | None = None,
     checks: CheckPoints | None = None,

@@ -26,7 +26,7 @@ from . import _interrupt
 from .ipopt import IpoptIterate
 from .output import write_text
 from .pipeline import PlanResult, parse_guess, plan_trajectory
-from .refine import RefinementSettings
+from .refinement import RefinementSettings
 from .uav import DEFAULT_TIME_WEIGHT
 from .worlds import World, load_world
 
@@ -45,7 +45,7 @@ COLUMNS = (
 parse_level = parse_guess
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Config:
     """One cell of the grid. ``level`` is a :data:`LEVEL_SPECS` entry."""
 
@@ -65,7 +65,7 @@ def paper_grid(
 ) -> list[Config]:
     """Every combination, without PSM x multi (see the module docstring)."""
     return [
-        Config(w, i, lv, c, m)
+        Config(world=w, init=i, level=lv, constraints=c, method=m)
         for w in worlds
         for i in inits
         for lv in levels
@@ -85,9 +85,9 @@ def _base_row(config: Config, status: str, total_s: float) -> dict:
 
 def run_config(
     config: Config,
+    *,
     settings: RefinementSettings = RefinementSettings(),
     world: World | None = None,
-    *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
     monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> tuple[dict, PlanResult | None]:
@@ -99,7 +99,7 @@ def run_config(
     try:
         level, control = parse_level(config.level)
         result = plan_trajectory(
-            world, config.method, level, config.init, control, config.constraints, settings, time_weight=time_weight,
+            world, method=config.method, guess=level, init=config.init, control=control, constraints=config.constraints, settings=settings, time_weight=time_weight,
             monitor=monitor,
         )  # fmt: skip
     except Exception as exc:  # a broken cell must show up in the table, not end the grid
@@ -142,7 +142,7 @@ def run_grid(
             break
         if config.world not in worlds:
             worlds[config.world] = load_world(config.world)
-        row, result = run_config(config, settings, worlds[config.world], time_weight=time_weight, monitor=monitor)
+        row, result = run_config(config, settings=settings, world=worlds[config.world], time_weight=time_weight, monitor=monitor)
         rows.append(row)
         results.append(result)
         if progress:

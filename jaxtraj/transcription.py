@@ -32,7 +32,7 @@ Constraints ``g(z)``, in this order:
 Objective: ``sum_k h_k / 2 sum_i w^{CC}_{k,i} L(x_{k,i}, u_{k,i}) + rho T_S`` (Clenshaw–Curtis
 weights; ``rho`` is the problem's ``time_weight``).
 
-Derivatives are exact (JAX, :mod:`jaxtraj.nodes`) and structurally sparse. The Jacobian
+Derivatives are exact (JAX, :mod:`jaxtraj.kernels`) and structurally sparse. The Jacobian
 pattern is the constant differentiation-matrix entries, per-point ``n_x x n_w`` dynamics
 blocks, the time columns, per-node path blocks and, per check row, the path block of every node
 of its segment; the Hessian of the Lagrangian is block diagonal per node (``n_w x n_w``) plus
@@ -45,7 +45,7 @@ that fixed boundary values survive the scaling bit for bit; IPOPT's gradient-bas
 takes care of the rows.
 
 **No recompilation per mesh.** The only compiled code is the per-node kernels of
-:mod:`jaxtraj.nodes` (fixed chunk shape, compiled once per problem); everything that depends
+:mod:`jaxtraj.kernels` (fixed chunk shape, compiled once per problem); everything that depends
 on the mesh — differentiation matrices, quadrature weights, the time border, the sparsity
 patterns — is NumPy here. A new mesh costs its construction (milliseconds), never a compile.
 """
@@ -60,7 +60,7 @@ import scipy.sparse as sp
 from . import chebyshev
 from .checks import CheckPoints
 from .mesh import Mesh
-from .nodes import BlockPatterns, NodeModel, block_patterns, node_first, node_model, node_second, node_values
+from .kernels import BlockPatterns, NodeModel, block_patterns, node_first, node_model, node_second, node_values
 from .ocp import OCP
 
 __all__ = ["NLP", "transcribe"]
@@ -279,7 +279,7 @@ def transcribe(
         problem: the OCP.
         mesh: segments and points.
         time_scale: typical final time (s), rounded to a power of two to scale the break times.
-        patterns: per-node block patterns (detected with :func:`~jaxtraj.nodes.block_patterns` when ``None``).
+        patterns: per-node block patterns (detected with :func:`~jaxtraj.kernels.block_patterns` when ``None``).
         min_fraction: smallest share of ``t_f`` a segment may take (multi-segment meshes).
         node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
         checks: path rows imposed between the nodes (:class:`~jaxtraj.checks.CheckPoints`).

@@ -31,7 +31,7 @@ Where we differ from the paper's literal NLP, and why:
   1 mm): the feasible set is the paper's, and the row reads in metres near the keep-out
   boundary — exactly so at the tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is
   ``d = R - c``. So the refinement loop's default path tolerance of 1e-3 (constraint units)
-  means "clearance >= -1 mm" (:mod:`jaxtraj.refine`).
+  means "clearance >= -1 mm" (:mod:`jaxtraj.refinement`).
 * **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
   ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
   implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
@@ -91,9 +91,9 @@ def _norm_constraint(x, u, p):
 
 def uav_problem(
     world: World,
+    *,
     model: Crazyflie = CRAZYFLIE,
     literal_quaternion_norm: bool = False,
-    *,
     time_weight: float = DEFAULT_TIME_WEIGHT,
 ) -> OCP:
     """The paper's OCP for ``world``: hover to hover, free ``t_f`` up to ``model.tf_max`` (and at

@@ -7,7 +7,7 @@ import pytest
 import jaxtraj as jt
 from jaxtraj.checks import RequiredRows, path_excess
 from jaxtraj.pipeline import plan_trajectory
-from jaxtraj.refine import RefinementSettings, refine
+from jaxtraj.refinement import RefinementSettings, refine
 from jaxtraj.uav import CLEARANCE_TOLERANCE, clearance
 
 CENTRE = np.array([1.0, -0.05])  # just off the straight line, so that the way round is unique
@@ -54,10 +54,10 @@ def test_crafted_crossing_between_nodes_is_detected_and_fixed():
     assert check.times.size and np.all((check.times > 0.25) & (check.times < 0.75))
 
     settings = RefinementSettings(tolerance=1e-6, check_points=False)
-    stopped = refine(problem, mesh, straight_guess(), "psm", settings)
+    stopped = refine(problem, mesh, straight_guess(), method="psm", settings=settings)
     assert stopped.stop_reason == "collision" and not stopped.success
 
-    fixed = refine(problem, mesh, straight_guess(), "psm", RefinementSettings(tolerance=1e-6))
+    fixed = refine(problem, mesh, straight_guess(), method="psm", settings=RefinementSettings(tolerance=1e-6))
     assert fixed.success and fixed.stop_reason == "tolerance"
     assert fixed.history[-1].check_rows > 0
     assert brute_force_excess(fixed.solution) <= settings.path_tolerance
@@ -79,7 +79,7 @@ def test_required_rows_fall_on_nodes_or_between_them():
 def test_time_weight_zero_is_the_integral_criterion():
     world = jt.load_world("simple2")
     path = jt.planning.plan(world)
-    guess = jt.path_guess(path.waypoints_m, world.start, world.goal, "position")
+    guess = jt.path_guess(path.waypoints_m, world.start, world.goal, level="position")
     mesh = jt.Mesh.single(12)
     paper = jt.solve(jt.uav_problem(world, time_weight=0.0), mesh, guess)
     weighted = jt.solve(jt.uav_problem(world, time_weight=0.2), mesh, guess)
@@ -114,7 +114,7 @@ def test_stop_rule_never_reports_success_with_a_collision(world_name, method, gu
     world = jt.load_world(world_name)
     for check_points in (False, True):
         settings = RefinementSettings(max_iterations=6, time_limit_s=60, check_points=check_points)
-        result = plan_trajectory(world, method, guess, init, settings=settings)
+        result = plan_trajectory(world, method=method, guess=guess, init=init, settings=settings)
         sol = result.solution
         gap = clearance(world, sol.state(jt.dense_times(sol.mesh, sol.break_times, 200))[:, :3]).min()
         if result.success:

@@ -135,7 +135,7 @@ def test_spline_interpolates_the_waypoints_and_2d_paths_climb_linearly():
 def test_each_level_adds_its_part_of_the_state(level):
     waypoints = np.array([[0.0, 0.0], [1.0, 0.5], [1.5, 1.5]])
     start, goal = np.array([0.0, 0.0, 1.0]), np.array([1.5, 1.5, 1.0])
-    guess = path_guess(waypoints, start, goal, level)
+    guess = path_guess(waypoints, start, goal, level=level)
     t = np.linspace(0.0, guess.tf, 40)
     x, u = guess.sample(t)
     full = spline_outputs(*position_spline(waypoints, start, goal, M.velocity_max), t)
@@ -162,15 +162,15 @@ def test_each_level_adds_its_part_of_the_state(level):
 def test_control_guess_and_its_errors():
     waypoints = np.array([[0.0, 0.0], [1.0, 0.5], [1.5, 1.5]])
     start, goal = np.array([0.0, 0.0, 1.0]), np.array([1.5, 1.5, 1.0])
-    guess = path_guess(waypoints, start, goal, "angular_rate", control=True)
+    guess = path_guess(waypoints, start, goal, level="angular_rate", control=True)
     t = np.linspace(0.0, guess.tf, 25)
     out = spline_outputs(*position_spline(waypoints, start, goal, M.velocity_max), t)
     np.testing.assert_allclose(guess.sample(t)[1], np.column_stack([out["thrust"], out["torque"]]))
     assert guess.label == "angular_rate+control"
     with pytest.raises(ValueError, match="needs the attitude"):
-        path_guess(waypoints, start, goal, "velocity", control=True)
+        path_guess(waypoints, start, goal, level="velocity", control=True)
     with pytest.raises(ValueError, match="unknown path guess level"):
-        path_guess(waypoints, start, goal, "torque")
+        path_guess(waypoints, start, goal, level="torque")
 
 
 def test_constrained_guess_respects_bounds_and_boundary_values():

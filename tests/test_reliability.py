@@ -24,7 +24,7 @@ from jaxtraj.ipopt import IpoptIterate, OptionError, check_options
 from jaxtraj.output import strict, to_json, write_text
 from jaxtraj.pipeline import plan_trajectory
 from jaxtraj.planning import segment_clearance
-from jaxtraj.refine import RefinementSettings, refine
+from jaxtraj.refinement import RefinementSettings, refine
 from jaxtraj.transcription import MAX_NLP_BYTES, nlp_bytes
 from jaxtraj.uav import DEFAULT_TIME_WEIGHT, keep_out_excess, uav_problem
 from jaxtraj.worlds import WorldError, _data_dir, world_from_dict
@@ -199,7 +199,7 @@ def test_library_refuses_a_bad_option_before_the_path_and_compile():
     with pytest.raises(OptionError, match="unknown option"):
         solve(problem, Mesh.single(5), options={"no_such_option": 1}, monitor=calls.append)
     with pytest.raises(OptionError, match="takes a number"):
-        plan_trajectory(load_world("simple2"), "psm", options={"tol": "x"})
+        plan_trajectory(load_world("simple2"), method="psm", options={"tol": "x"})
     assert calls == []
 
 
@@ -267,7 +267,7 @@ def test_nlp_size_check_matches_the_limit():
 def test_minor_inputs_are_refused():
     world = load_world("simple2")
     with pytest.raises(ValueError, match="points must be an integer >= 3"):
-        plan_trajectory(world, "psm", points=0)
+        plan_trajectory(world, method="psm", points=0)
     dyn, cost = (lambda x, u, p: x), (lambda x, u, p: jnp.sum(x**2))
     with pytest.raises(ValueError, match="state_lower has NaN at index \\[1\\]"):
         OCP(dynamics=dyn, running_cost=cost, n_states=2, n_controls=0, state_lower=[0.0, math.nan])
@@ -429,7 +429,7 @@ def test_a_stop_request_ends_ipopt_and_the_refinement():
     try:
         sol = solve(_free_time_double_integrator(), Mesh.single(8))
         assert sol.status == 5 and not sol.success and sol.iterations == 0  # IPOPT's User_Requested_Stop
-        result = refine(_free_time_double_integrator(), Mesh.single(8), "simple", "psm", RefinementSettings())
+        result = refine(_free_time_double_integrator(), Mesh.single(8), "simple", method="psm", settings=RefinementSettings())
         assert result.stop_reason == "interrupted" and result.iterations == 1 and not result.success
     finally:
         _interrupt.clear()

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from jaxtraj.cli import main
-from jaxtraj.refine import RefinementSettings
+from jaxtraj.refinement import RefinementSettings
 from jaxtraj.study import COLUMNS, LEVEL_SPECS, Config, markdown_table, paper_grid, parse_level, run_config, write_csv
 
 BENCH = Path(__file__).resolve().parent.parent / "bench"
@@ -33,14 +33,14 @@ def test_paper_grid_is_the_tables_grid():
 
 
 def test_a_cell_that_raises_is_a_row_that_says_so():
-    row, result = run_config(Config("simple2", "single", "simple+control", True, "psm"))
+    row, result = run_config(Config(world="simple2", init="single", level="simple+control", constraints=True, method="psm"))
     assert result is None and row["status"].startswith("error: ValueError: the simple guess interpolates")
     assert math.isnan(row["criterion"]) and row["method"] == "PSM" and row["constr"] == "yes"
     assert set(COLUMNS) <= set(row)
 
 
 def test_a_run_row_carries_the_measures():
-    row, result = run_config(Config("random_columns", "single", "orientation", True, "psm"), RefinementSettings(max_iterations=1))
+    row, result = run_config(Config(world="random_columns", init="single", level="orientation", constraints=True, method="psm"), settings=RefinementSettings(max_iterations=1))
     assert row["status"] == "max_iterations" and not result.success  # one iteration cannot meet 1e-2 here
     assert row["iterations"] == 1 and row["points"] == "15" and row["segments"] == 1
     assert row["criterion"] == result.measures["criterion"] and row["abs_error"] == result.refinement.error.abs_max

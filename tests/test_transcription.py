@@ -153,7 +153,7 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng)
 
 
 def test_no_compilation_for_a_new_mesh(problem):
-    from jaxtraj.nodes import compilation_count
+    from jaxtraj.kernels import compilation_count
 
     build_nlp(problem, Mesh.single(10)).warm_up(np.ones(10 * 17 + 1))
     before = compilation_count()

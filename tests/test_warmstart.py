@@ -8,7 +8,7 @@ from jaxtraj.chebyshev import nodes as cgl
 from jaxtraj.checks import CheckPoints, interval_checks
 from jaxtraj.guess import simple_guess
 from jaxtraj.pipeline import plan_trajectory
-from jaxtraj.refine import RefinementSettings
+from jaxtraj.refinement import RefinementSettings
 from jaxtraj.solver import build_nlp
 from jaxtraj.uav import uav_problem
 from jaxtraj.warmstart import carry_multipliers
@@ -121,9 +121,9 @@ def test_walls_psm_recovers_from_the_coarse_first_mesh(dual):
     through the middle of an obstacle (row excess above 0.05, of at most 0.097) and the old loop
     never recovered; with them the plan ends ok and collision-free, with or without the duals."""
     world = load_world("walls")
-    bare = plan_trajectory(world, "psm", "position", settings=RefinementSettings(interval_checks=0, max_iterations=1))
+    bare = plan_trajectory(world, method="psm", guess="position", settings=RefinementSettings(interval_checks=0, max_iterations=1))
     assert bare.refinement.history[0].path_excess > 0.05
-    result = plan_trajectory(world, "psm", "position", settings=RefinementSettings(dual_warm_start=dual, time_limit_s=120))
+    result = plan_trajectory(world, method="psm", guess="position", settings=RefinementSettings(dual_warm_start=dual, time_limit_s=120))
     assert result.refinement.history[0].check_rows > 0
     assert result.success, result.refinement.stop_reason
     assert result.refinement.iterations <= 10
@@ -133,7 +133,7 @@ def test_walls_psm_recovers_from_the_coarse_first_mesh(dual):
 def test_warm_start_from_another_problem_is_refused(planar_solution):
     from dataclasses import replace
 
-    from test_refine import double_integrator
+    from test_refinement import double_integrator
 
     with pytest.raises(ValueError, match="same states"):
         jt.solve(double_integrator(), jt.Mesh.single(5), warm_start=planar_solution)

@@ -1,6 +1,6 @@
 """Path planning on the worlds' grid maps: A* and Lazy Theta*, optionally clearance-aware.
 
-:func:`plan` is the user-facing call: a world in, a :class:`Path` in cells and metres out.
+:func:`plan` is the user-facing call: a world in, a :class:`GridPath` in cells and metres out.
 With ``clearance=True`` every node and every leg keeps the UAV centre at least
 ``world.keep_out_radius`` from every obstacle centre (xy distance for columns, xyz for
 spheres), the constraint the optimiser imposes; grid paths without it hug obstacle
@@ -20,14 +20,14 @@ from ..worlds import World
 from .grid import NEIGHBOURHOODS, GridMap, PlanningError
 from .search import SearchResult, astar, lazy_theta_star
 
-__all__ = ["ALGORITHMS", "GridMap", "NEIGHBOURHOODS", "Path", "PlanningError", "astar", "lazy_theta_star", "plan",
+__all__ = ["ALGORITHMS", "GridMap", "NEIGHBOURHOODS", "GridPath", "PlanningError", "astar", "lazy_theta_star", "plan",
            "segment_clearance"]  # fmt: skip
 
 ALGORITHMS = {"lazy-theta": lazy_theta_star, "astar": astar}
 
 
 @dataclass(frozen=True)
-class Path:
+class GridPath:
     """A planned path.
 
     Attributes:
@@ -99,7 +99,7 @@ def plan(
     algorithm: str = "lazy-theta",
     neighbourhood: int = 0,
     clearance: bool = False,
-) -> Path:
+) -> GridPath:
     """Plan a path from the world's start cell to its goal cell.
 
     Args:
@@ -135,7 +135,7 @@ def plan(
     waypoints_m[0], waypoints_m[-1] = world.start, world.goal
     dim = world.dimension
     min_clearance = segment_clearance(waypoints_m[:, :dim], world.obstacle_centres, world.keep_out_radius)
-    return Path(
+    return GridPath(
         world=world.name,
         algorithm=algorithm,
         neighbourhood=grid.neighbourhood,

@@ -13,9 +13,9 @@ import jaxtraj as jt
 from jaxtraj import quadrotor as qd
 from jaxtraj.cli import main
 from jaxtraj.error import discretisation_error, simpson_weights
-from jaxtraj.nodes import compilation_count
+from jaxtraj.kernels import compilation_count
 from jaxtraj.pipeline import plan_trajectory
-from jaxtraj.refine import RefinementSettings, points_to_add, refine, refine_psem, refine_psm
+from jaxtraj.refinement import RefinementSettings, points_to_add, refine, refine_psem, refine_psm
 from jaxtraj.uav import clearance
 
 from helpers import double_integrator as shared_double_integrator
@@ -128,7 +128,7 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
     world = jt.load_world(world_name)
     before = compilation_count()
     settings = RefinementSettings(max_iterations=iterations, time_limit_s=240)
-    result = plan_trajectory(world, method, guess, settings=settings)
+    result = plan_trajectory(world, method=method, guess=guess, settings=settings)
     assert result.success and result.refinement.stop_reason == "tolerance"
     sol = result.solution
     assert result.measures["abs_error"] <= 1e-2
@@ -152,18 +152,18 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
 
 
 def test_refinement_stops_at_max_iterations_and_says_so(simple2):
-    result = plan_trajectory(simple2, "psm", "position", settings=RefinementSettings(max_iterations=2, rule="paper"))
+    result = plan_trajectory(simple2, method="psm", guess="position", settings=RefinementSettings(max_iterations=2, rule="paper"))
     assert result.refinement.stop_reason == "max_iterations" and not result.success
     assert [r.points for r in result.refinement.history] == [(15,), (18,)]
 
 
 def test_bad_pipeline_arguments(simple2):
     with pytest.raises(ValueError, match="PSM solves a single segment"):
-        plan_trajectory(simple2, "psm", "position", "multi")
+        plan_trajectory(simple2, method="psm", guess="position", init="multi")
     with pytest.raises(ValueError, match="unknown guess level"):
-        plan_trajectory(simple2, "psem", "torque")
+        plan_trajectory(simple2, method="psem", guess="torque")
     with pytest.raises(ValueError, match="method must be one of"):
-        refine(jt.uav_problem(simple2), jt.Mesh.single(15), "simple", "gauss")
+        refine(jt.uav_problem(simple2), jt.Mesh.single(15), "simple", method="gauss")
     with pytest.raises(ValueError, match="relative_tolerance"):
         RefinementSettings(relative_tolerance=0.5)
 

@@ -295,11 +295,11 @@ def refine(
     problem: OCP,
     mesh: Mesh,
     guess: Guess | str,
+    *,
     method: str = "psem",
     settings: RefinementSettings = RefinementSettings(),
     options: Mapping[str, Any] | None = None,
     progress: Callable[[int, IterationRecord], None] | None = None,
-    *,
     monitor: Callable[[IpoptIterate], None] | None = None,
 ) -> Refinement:
     """Solve, evaluate the error, refine the mesh and warm-start, until ``eps_a,max <= tolerance``.
@@ -331,7 +331,7 @@ def refine(
         guess = resolve_guess(problem, guess)
         node_rows, checks = _path_rows(problem, mesh, guess, required, settings, first=previous is None)
         warm = previous if settings.dual_warm_start else None
-        solution = solve(problem, mesh, guess, opts, warm_start=warm, node_rows=node_rows, checks=checks, monitor=monitor)
+        solution = solve(problem, mesh, guess, options=opts, warm_start=warm, node_rows=node_rows, checks=checks, monitor=monitor)
         report = discretisation_error(solution, settings.n_simpson)
         check = dense_check(solution, settings.dense_per_interval, -NEAR * settings.path_tolerance)
         clear = check.max_excess <= settings.path_tolerance

@@ -1,0 +1,40 @@
+"""The public surface: every exported name resolves, and entry points take options by keyword."""
+
+import inspect
+
+import pytest
+
+import jaxtraj as jt
+from jaxtraj.study import Config, run_config
+
+#: entry point -> how many leading parameters may be positional
+POSITIONAL = {
+    jt.plan_trajectory: 1,
+    jt.refine: 3,
+    jt.solve: 3,
+    jt.uav_problem: 1,
+    jt.path_guess: 3,
+    jt.make_guess: 4,
+    run_config: 1,
+    Config: 0,
+}
+
+
+def test_every_exported_name_resolves():
+    for name in jt.__all__:
+        assert getattr(jt, name) is not None, name
+
+
+@pytest.mark.parametrize("function", list(POSITIONAL), ids=lambda f: f.__name__)
+def test_options_are_keyword_only(function):
+    params = list(inspect.signature(function).parameters.values())
+    n = POSITIONAL[function]
+    assert all(p.kind is p.POSITIONAL_OR_KEYWORD for p in params[:n])
+    assert all(p.kind is p.KEYWORD_ONLY for p in params[n:]), [p.name for p in params[n:] if p.kind is not p.KEYWORD_ONLY]
+
+
+def test_a_positional_option_is_refused():
+    with pytest.raises(TypeError):
+        Config("random_columns", "single", "simple", False, "psm")  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        jt.plan_trajectory(jt.load_world("simple2"), "psm")  # type: ignore[misc]
