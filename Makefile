@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test bench install clean
+.PHONY: demo test lint bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,8 +21,14 @@ demo: $(STAMP)
 	$(BIN)/jaxtraj levels --world random_columns --levels position orientation angular_rate+control --methods psm --time-limit 120 --csv $(OUT)/demo_levels.csv --plot $(OUT)/demo_levels.png
 	@echo "figures: $(OUT)/demo_random_columns.png $(OUT)/demo_levels.png"
 
-test: $(STAMP)
+test: $(STAMP) lint
 	$(BIN)/python -m pytest -q
+
+# ruff (lint + format check) and basedpyright (pyright, its node runtime from a PyPI wheel)
+lint: $(STAMP)
+	$(BIN)/ruff check jaxtraj tests bench
+	$(BIN)/ruff format --check jaxtraj tests bench
+	$(BIN)/basedpyright
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_guess_levels.py --quick --out $(OUT)/bench

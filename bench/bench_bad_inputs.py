@@ -84,13 +84,32 @@ def cases(tmp: Path, huge: bool) -> list[tuple[str, list[str], float | None]]:
     blocker.write_text("x")
     (tmp / "latin1.json").write_bytes(json.dumps(shipped()).replace('"simple2"', '"caf\u00e9"').encode("latin-1"))
     out = [
-        ("Ctrl-C 2 s into plan (start-up, compile)", ["plan", "--world", "walls", "--method", "psm", "--json", str(tmp / "i1.json")], 2.0),
-        ("Ctrl-C 10 s into plan (IPOPT)", ["plan", "--world", "columns", "--method", "psm", "--guess", "orientation",
-                                          "--json", str(tmp / "i2.json")], 10.0),  # fmt: skip
+        (
+            "Ctrl-C 2 s into plan (start-up, compile)",
+            ["plan", "--world", "walls", "--method", "psm", "--json", str(tmp / "i1.json")],
+            2.0,
+        ),
+        (
+            "Ctrl-C 10 s into plan (IPOPT)",
+            ["plan", "--world", "columns", "--method", "psm", "--guess", "orientation", "--json", str(tmp / "i2.json")],
+            10.0,
+        ),  # fmt: skip
         ("Ctrl-C 0.5 s into solve (imports)", ["solve", "--world", "simple2"], 0.5),
-        ("--ipopt max_wall_time=60 (valid)", ["plan", "--world", "simple2", "--method", "psm", "--ipopt", "max_wall_time=60", "--quiet"], None),
-        ("--ipopt tol=1e-6 (valid)", ["plan", "--world", "simple2", "--method", "psm", "--ipopt", "tol=1e-6", "--quiet"], None),
-        ("--ipopt tol=1 (valid, loose)", ["solve", "--world", "simple2", "--points", "15", "--guess", "position", "--ipopt", "tol=1", "--quiet"], None),
+        (
+            "--ipopt max_wall_time=60 (valid)",
+            ["plan", "--world", "simple2", "--method", "psm", "--ipopt", "max_wall_time=60", "--quiet"],
+            None,
+        ),
+        (
+            "--ipopt tol=1e-6 (valid)",
+            ["plan", "--world", "simple2", "--method", "psm", "--ipopt", "tol=1e-6", "--quiet"],
+            None,
+        ),
+        (
+            "--ipopt tol=1 (valid, loose)",
+            ["solve", "--world", "simple2", "--points", "15", "--guess", "position", "--ipopt", "tol=1", "--quiet"],
+            None,
+        ),
         ("--ipopt tol=-1", ["solve", "--world", "simple2", "--ipopt", "tol=-1"], None),
         ("--ipopt max_iter=2.5", ["solve", "--world", "simple2", "--ipopt", "max_iter=2.5"], None),
         ("--ipopt unknown name", ["solve", "--world", "simple2", "--ipopt", "max_itr=5"], None),
@@ -100,13 +119,21 @@ def cases(tmp: Path, huge: bool) -> list[tuple[str, list[str], float | None]]:
         ("--plot under a file", ["solve", "--world", "simple2", "--plot", str(blocker / "r.png")], None),
         ("--plot unknown format", ["plan", "--world", "simple2", "--plot", str(tmp / "r.xyz")], None),
         ("--csv is a directory", ["levels", "--world", "simple2", "--csv", str(tmp)], None),
-        ("not converged (--max-iter 3)", ["solve", "--world", "simple2", "--points", "15", "--max-iter", "3", "--quiet"], None),
+        (
+            "not converged (--max-iter 3)",
+            ["solve", "--world", "simple2", "--points", "15", "--max-iter", "3", "--quiet"],
+            None,
+        ),
         ("--points 100000", ["solve", "--world", "simple2", "--points", "100000"], None),
         ("--tol inf", ["plan", "--world", "simple2", "--tol", "inf"], None),
         ("--time-limit -5", ["plan", "--world", "simple2", "--time-limit", "-5"], None),
         ("--points x", ["solve", "--world", "simple2", "--points", "x"], None),
         ("unknown world", ["plan", "--world", "atlantis"], None),
-        ("missing metric.flight_altitude_m", ["plan", "--world", w("no_altitude", pop("metric", "flight_altitude_m"))], None),
+        (
+            "missing metric.flight_altitude_m",
+            ["plan", "--world", w("no_altitude", pop("metric", "flight_altitude_m"))],
+            None,
+        ),
         ("cell_size_m a list", ["plan", "--world", w("size_list", set_("cell_size_m", [0.5]))], None),
         ("cell_size_m a string", ["plan", "--world", w("size_str", set_("cell_size_m", "0.5"))], None),
         ("cell_size_m infinite", ["plan", "--world", w("size_inf", set_("cell_size_m", math.inf))], None),
@@ -114,17 +141,43 @@ def cases(tmp: Path, huge: bool) -> list[tuple[str, list[str], float | None]]:
         ("start == goal", ["plan", "--world", w("same", set_("goal", [1, 0]))], None),
         ("NaN start_m", ["plan", "--world", w("nan_start", set_("metric", "start_m", [math.nan, -2.0, 1.0]))], None),
         ("NaN origin", ["plan", "--world", w("nan_origin", set_("origin_m", [math.nan, -2.0]))], None),
-        ("infinite obstacle radius", ["plan", "--world", w("r_inf", set_("metric", "obstacle_radius_m", math.inf))], None),
+        (
+            "infinite obstacle radius",
+            ["plan", "--world", w("r_inf", set_("metric", "obstacle_radius_m", math.inf))],
+            None,
+        ),
         ("negative obstacle radius", ["plan", "--world", w("r_neg", set_("metric", "obstacle_radius_m", -0.3))], None),
-        ("start_m not the start cell", ["plan", "--world", w("start_m", set_("metric", "start_m", [1.25, 1.5, 1.0]))], None),
+        (
+            "start_m not the start cell",
+            ["plan", "--world", w("start_m", set_("metric", "start_m", [1.25, 1.5, 1.0]))],
+            None,
+        ),
         ("fractional cell", ["plan", "--world", w("frac", set_("start", [1.5, 0]))], None),
         ("grid value 7", ["plan", "--world", w("value7", grid_value)], None),
         ("non-UTF-8 file", ["plan", "--world", str(tmp / "latin1.json")], None),
         ("start inside a listed obstacle", ["plan", "--world", w("inside", set_("obstacles", [[1, 0]]))], None),
-        ("start in a keep-out zone (walls + obstacle [1, 3])", ["plan", "--world", w("near", near_obstacle, "walls")], None),
+        (
+            "start in a keep-out zone (walls + obstacle [1, 3])",
+            ["plan", "--world", w("near", near_obstacle, "walls")],
+            None,
+        ),
         ("3D world forest (goal in a keep-out zone)", ["plan", "--world", "forest"], None),
-        ("obstacle-free world, --json", ["solve", "--world", w("open", open_world), "--points", "12", "--guess", "position",
-                                         "--json", str(tmp / "open_out.json"), "--quiet"], None),  # fmt: skip
+        (
+            "obstacle-free world, --json",
+            [
+                "solve",
+                "--world",
+                w("open", open_world),
+                "--points",
+                "12",
+                "--guess",
+                "position",
+                "--json",
+                str(tmp / "open_out.json"),
+                "--quiet",
+            ],
+            None,
+        ),  # fmt: skip
     ]
     if huge:
         rng = np.random.default_rng(0)
@@ -181,9 +234,12 @@ def main(argv: list[str] | None = None) -> int:
             result["answer"] += f" [temporary files left: {leftovers}]" if leftovers else ""
             rows.append((label, result))
             print(f"{label}: rc {result['rc']} ({result['wall_s']:.1f} s) {result['answer'][:160]}", flush=True)
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), platform.processor())
+    cpu = next(
+        (line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
+        platform.processor(),
+    )
     lines = [
-        f"# Bad inputs and faults: the command line's answers\n",
+        "# Bad inputs and faults: the command line's answers\n",
         f"{datetime.date.today()}, {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}. "
         "`python bench/bench_bad_inputs.py" + (" --huge" if args.huge else "") + "`. Time: from the start "
         "(or from the Ctrl-C) to the exit, including Python and imports.\n",
@@ -192,7 +248,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for label, r in rows:
         answer = r["answer"].replace("|", "\\|")
-        lines.append(f"| {label} | {r['rc']} | {r['stderr_lines']} | {'yes' if r['traceback'] else 'no'} | {r['wall_s']:.1f} | {answer} |")
+        lines.append(
+            f"| {label} | {r['rc']} | {r['stderr_lines']} | {'yes' if r['traceback'] else 'no'} "
+            f"| {r['wall_s']:.1f} | {answer} |"
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "bad_inputs.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out / 'bad_inputs.md'}")

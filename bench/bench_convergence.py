@@ -34,7 +34,12 @@ TABLE = ("world", "init", "level", "method", "status", "iterations", "ipopt_iter
 
 
 def grid(worlds) -> list[Config]:
-    return [Config(world=w, init=init, level=level, constraints=True, method=method) for w in worlds for init, method in SHAPES for level in PATH_LEVELS]
+    return [
+        Config(world=w, init=init, level=level, constraints=True, method=method)
+        for w in worlds
+        for init, method in SHAPES
+        for level in PATH_LEVELS
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,8 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     def progress(row):
-        print(f"  {row['world']:14s} {row['init']:6s} {row['level']:21s} {row['method']:4s} {row['status']:14s} "
-              f"it={row['iterations']} ipopt={row['ipopt_iterations']} {row['total_s']:.1f}s", file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"  {row['world']:14s} {row['init']:6s} {row['level']:21s} {row['method']:4s} {row['status']:14s} "
+            f"it={row['iterations']} ipopt={row['ipopt_iterations']} {row['total_s']:.1f}s",
+            file=sys.stderr,
+            flush=True,
+        )
 
     rows, results = run_grid(grid(args.worlds.split(",")), settings, progress)
     for row, result in zip(rows, results):

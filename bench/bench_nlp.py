@@ -1,6 +1,7 @@
 """Fixed-mesh NLP benchmark: compile vs solve time, IPOPT iterations, callback share.
 
-Each solve is capped at 30 s of IPOPT wall time. Solves the paper's UAV problem on ``simple2`` and ``random_columns`` (guess: position
+Each solve is capped at 30 s of IPOPT wall time. Solves the paper's UAV problem on ``simple2``
+and ``random_columns`` (guess: position
 spline through the world's stored Lazy Theta* path) on PSM meshes of N = 15, 30, 60 points
 and PSEM meshes of 4 x 15 and 8 x 15, each ``--repeats`` times in one process. The first
 solve of a shape pays the JIT compilation; the later ones must recompile nothing (their
@@ -22,6 +23,10 @@ MESHES = [("psm", jt.Mesh.single(15)), ("psm", jt.Mesh.single(30)), ("psm", jt.M
           ("psem", jt.Mesh.uniform(4, 15)), ("psem", jt.Mesh.uniform(8, 15))]  # fmt: skip
 
 
+def _mesh_label(mesh: jt.Mesh) -> str:
+    return "x".join(map(str, mesh.points)) if mesh.n_segments == 1 else f"{mesh.n_segments}x{mesh.points[0]}"
+
+
 def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
     world = jt.load_world(world_name)
     problem = jt.uav_problem(world)
@@ -32,7 +37,7 @@ def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
     callback_s = statistics.median(s.timings.callback_s for s in rest)
     return {
         "world": world_name,
-        "mesh": f"{method} {'x'.join(map(str, mesh.points)) if mesh.n_segments == 1 else f'{mesh.n_segments}x{mesh.points[0]}'}",
+        "mesh": f"{method} {_mesh_label(mesh)}",
         "nodes": mesh.n_nodes,
         "status": "converged" if first.success else first.message.split(" (")[0].split(":")[0][:34],
         "iterations": first.iterations,
@@ -46,7 +51,10 @@ def run(world_name: str, method: str, mesh: jt.Mesh, repeats: int) -> dict:
 
 
 def markdown(rows: list[dict]) -> str:
-    head = "| world | mesh | nodes | status | iter | J | compile 1st [s] | compile again [s] | solve [s] | ms/iter | callbacks |"
+    head = (
+        "| world | mesh | nodes | status | iter | J | compile 1st [s] | compile again [s] | solve [s] "
+        "| ms/iter | callbacks |"
+    )
     lines = [head, "|" + "---|" * 11]
     for r in rows:
         lines.append(

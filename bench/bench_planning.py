@@ -39,7 +39,7 @@ def main() -> None:
     for name in available_worlds():
         world = load_world(name)
         for algorithm in ("lazy-theta", "astar"):
-            t, path = timed(lambda: plan(world, algorithm), args.repeats)
+            t, path = timed(lambda w=world, a=algorithm: plan(w, a), args.repeats)
             rows.append((name, "x".join(map(str, world.grid.shape)), algorithm, t, path.expansions, path.length_m, "m"))
     rng = np.random.default_rng(0)
     for shape in ((100, 100), (500, 500), (100, 100, 30)):
@@ -48,8 +48,10 @@ def main() -> None:
         blocked[start] = blocked[goal] = False
         grid = GridMap(blocked)
         for label, search in (("lazy-theta", lazy_theta_star), ("astar", astar)):
-            t, result = timed(lambda: search(grid, start, goal), args.repeats)
-            rows.append(("random 20 %", "x".join(map(str, shape)), label, t, result.expansions, result.length_cells, "cells"))
+            t, result = timed(lambda f=search, g=grid, s=start, e=goal: f(g, s, e), args.repeats)
+            rows.append(
+                ("random 20 %", "x".join(map(str, shape)), label, t, result.expansions, result.length_cells, "cells")
+            )
     print("| world | grid | algorithm | median time [ms] | expansions | length |")
     print("|---|---|---|---|---|---|")
     for name, shape, algorithm, t, expansions, length, unit in rows:

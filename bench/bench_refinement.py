@@ -54,12 +54,20 @@ def main() -> None:
     print(f"\n({platform.machine()}, Python {platform.python_version()}, median of {args.repeats}; one process)")
     if args.cold:
         with tempfile.TemporaryDirectory() as cache:
-            for label, where in (("cold, no cache", "-"), ("cold, filling cache", cache), ("new process, cache warm", cache)):
+            for label, where in (
+                ("cold, no cache", "-"),
+                ("cold, filling cache", cache),
+                ("new process, cache warm", cache),
+            ):
                 t0 = time.perf_counter()
-                out = subprocess.run([sys.executable, "-c", COLD_SNIPPET, where], capture_output=True, text=True, check=True)
+                out = subprocess.run(
+                    [sys.executable, "-c", COLD_SNIPPET, where], capture_output=True, text=True, check=True
+                )
                 run_s, compile_s, ok = out.stdout.split()
-                print(f"random_columns psem position, {label}: plan {float(run_s):.2f} s (compile {float(compile_s):.2f} s, "
-                      f"success {ok}), process {time.perf_counter() - t0:.2f} s")  # fmt: skip
+                print(
+                    f"random_columns psem position, {label}: plan {float(run_s):.2f} s "
+                    f"(compile {float(compile_s):.2f} s, success {ok}), process {time.perf_counter() - t0:.2f} s"
+                )
 
 
 if __name__ == "__main__":

@@ -45,7 +45,7 @@ CASES = [("psm", 1, 15), ("psm", 1, 30), ("psm", 1, 60), ("psem", 4, 15), ("psem
 SIMPLE_CASES = [("psm", 1, 15), ("psm", 1, 30), ("psem", 2, 15)]
 
 
-def casadi_node_function(problem: jt.OCP) -> "ca.Function":
+def casadi_node_function(problem: jt.OCP) -> ca.Function:
     """``(x (13), u (4)) -> (f (13), L, h (n_obs))`` of :mod:`jaxtraj.uav`, in CasADi SX."""
     p = {k: np.asarray(v) for k, v in problem.params.items()}
     x, u = ca.SX.sym("x", 13), ca.SX.sym("u", 4)
@@ -66,7 +66,11 @@ def casadi_node_function(problem: jt.OCP) -> "ca.Function":
     f = ca.vertcat(v, accel, 0.5 * gamma.T @ omega, omega_dot)
     dx = ca.vertcat(x[0:6], x[10:13]) - ca.DM(p["target_state"])
     du = u - ca.DM(p["target_control"])
-    cost = ca.dot(dx, ca.DM(p["Q"]) * dx) + float(p["Q_q"]) * (1 - q[0] / ca.sqrt(ca.dot(q, q))) + ca.dot(du, ca.DM(p["R"]) * du)
+    cost = (
+        ca.dot(dx, ca.DM(p["Q"]) * dx)
+        + float(p["Q_q"]) * (1 - q[0] / ca.sqrt(ca.dot(q, q)))
+        + ca.dot(du, ca.DM(p["R"]) * du)
+    )
     centres, r = p["obstacle_centres"], float(p["keep_out_radius"])
     rel = ca.repmat(x[: centres.shape[1]].T, centres.shape[0], 1) - ca.DM(centres)
     h = (ca.sum2(rel * rel) - r**2) / (2.0 * r - float(p["clearance_tolerance"]))
@@ -116,7 +120,10 @@ def cross_check(nlp, solver, ours, theirs, bounds) -> str:
     if stays(ours_there.objective, j_theirs) and stays(float(theirs_here["f"]), j_ours):
         return (f"two local optima: each restart from the other's solution stays there "
                 f"({ours_there.iterations} / {solver.stats()['iter_count']} iterations)")  # fmt: skip
-    return f"restarts: jaxtraj from CasADi's -> J={ours_there.objective:.8g}, CasADi from ours -> J={float(theirs_here['f']):.8g}"
+    return (
+        f"restarts: jaxtraj from CasADi's -> J={ours_there.objective:.8g}, "
+        f"CasADi from ours -> J={float(theirs_here['f']):.8g}"
+    )
 
 
 def main() -> None:
@@ -140,7 +147,10 @@ def main() -> None:
             tf = 0.5 * sum(problem.tf_bounds) if args.guess == "paper-simple" else None
             guess, cases = jt.simple_guess(problem, tf), SIMPLE_CASES
         else:
-            guess, cases = jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal), CASES
+            guess, cases = (
+                jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal),
+                CASES,
+            )
         for method, segments, points in cases:
             mesh = jt.Mesh.uniform(segments, points)
             ours = [jt.solve(problem, mesh, guess, options=options) for _ in range(args.repeats)]
@@ -172,8 +182,13 @@ def main() -> None:
                 notes.append(f"{world_name} {label}: " + cross_check(nlp, solver, sol, theirs_out, bounds))
     for note in notes:
         print(f"- {note}")
-    print(f"\n({platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi {ca.__version__}; "
-          f"{args.guess} guess; median of {args.repeats} solves; {args.time_limit:g} s wall-time cap per solve)")  # fmt: skip
+    machine = (
+        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi {ca.__version__}"
+    )
+    print(
+        f"\n({machine}; {args.guess} guess; median of {args.repeats} solves; "
+        f"{args.time_limit:g} s wall-time cap per solve)"
+    )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ line's answers to bad input do not wait for JAX (about 2 s).
 import importlib as _importlib
 import os as _os
 import sys as _sys
+from typing import TYPE_CHECKING
 
 from ._floating_point import pin_floating_point
 
@@ -53,7 +54,54 @@ _EXPORTS = {
     "load_world": "worlds",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = [
+    "CRAZYFLIE",
+    "CheckPoints",
+    "Crazyflie",
+    "ErrorReport",
+    "Guess",
+    "IpoptIterate",
+    "IterationRecord",
+    "Mesh",
+    "OCP",
+    "OptionError",
+    "PlanResult",
+    "Refinement",
+    "RefinementSettings",
+    "Solution",
+    "World",
+    "available_worlds",
+    "constrain",
+    "dense_check",
+    "dense_times",
+    "discretisation_error",
+    "enable_compilation_cache",
+    "load_world",
+    "make_guess",
+    "path_guess",
+    "plan_trajectory",
+    "refine",
+    "simple_guess",
+    "solve",
+    "uav_problem",
+]  # == sorted(_EXPORTS); tests/test_api.py checks it
+if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ loads them on first use
+    from .cache import enable_compilation_cache
+    from .checks import CheckPoints, dense_check
+    from .error import ErrorReport, discretisation_error
+    from .guess import Guess, constrain, simple_guess
+    from .ipopt import IpoptIterate, OptionError
+    from .levels import path_guess
+    from .mesh import Mesh
+    from .ocp import OCP
+    from .pipeline import PlanResult, make_guess, plan_trajectory
+    from .quadrotor import CRAZYFLIE, Crazyflie
+    from .refinement import IterationRecord, Refinement, RefinementSettings, refine
+    from .solution import Solution, dense_times
+    from .solver import solve
+    from .uav import uav_problem
+    from .worlds import World, available_worlds, load_world
+
 __version__ = "0.1.0"
 
 

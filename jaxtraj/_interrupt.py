@@ -26,7 +26,7 @@ import signal
 import socket
 import sys
 import threading
-from typing import Iterator
+from collections.abc import Iterator
 
 __all__ = ["requested", "request", "clear", "sigint_requests_stop", "writing", "EXIT_INTERRUPTED"]
 
@@ -74,7 +74,7 @@ def _next_sigint(reader: socket.socket, timeout: float | None) -> bool:
         try:
             reader.settimeout(timeout)
             data = reader.recv(1)
-        except (socket.timeout, OSError):  # OSError: closed by the main thread
+        except (TimeoutError, OSError):  # OSError: closed by the main thread
             return False
         if not data:
             return False

@@ -43,7 +43,7 @@ def nodes(n_points: int) -> NDArray[np.float64]:
 def barycentric_weights(n_points: int) -> NDArray[np.float64]:
     """Barycentric weights of the CGL nodes, shape ``(N,)``: ``(-1)^j``, halved at the ends."""
     n = _check_points(n_points)
-    w = (-1.0) ** np.arange(n)
+    w = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
     w[0] *= 0.5
     w[-1] *= 0.5
     return w

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import chebyshev
-from .mesh import Mesh
 from .kernels import node_model, node_values
+from .mesh import Mesh
 from .ocp import OCP
 from .solution import dense_times
 
@@ -72,7 +72,7 @@ class CheckPoints:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def empty(cls) -> "CheckPoints":
+    def empty(cls) -> CheckPoints:
         return cls(np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64))
 
     def __len__(self) -> int:
@@ -83,7 +83,7 @@ class CheckPoints:
         t0, t1 = break_times[self.segment], break_times[self.segment + 1]
         return t0 + (self.tau + 1.0) * 0.5 * (t1 - t0)
 
-    def merge(self, other: "CheckPoints") -> "CheckPoints":
+    def merge(self, other: CheckPoints) -> CheckPoints:
         """These check points and ``other``'s, duplicates (same segment, ``tau`` and row) once."""
         seg = np.concatenate([self.segment, other.segment])
         tau = np.concatenate([self.tau, other.tau])
@@ -118,13 +118,13 @@ class RequiredRows:
     rows: np.ndarray
 
     @classmethod
-    def empty(cls) -> "RequiredRows":
+    def empty(cls) -> RequiredRows:
         return cls(np.zeros(0), np.zeros(0, np.int64))
 
     def __len__(self) -> int:
         return int(self.times.size)
 
-    def add(self, times, rows) -> "RequiredRows":
+    def add(self, times, rows) -> RequiredRows:
         """These rows together with ``(times, rows)``, duplicates removed."""
         t = np.concatenate([self.times, np.asarray(times, float).reshape(-1)])
         r = np.concatenate([self.rows, np.asarray(rows, np.int64).reshape(-1)])
@@ -159,7 +159,9 @@ def path_excess(problem: OCP, w: np.ndarray) -> np.ndarray:
     return np.maximum(problem.path_lower - h, h - problem.path_upper)
 
 
-def interval_checks(problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float) -> CheckPoints:
+def interval_checks(
+    problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float
+) -> CheckPoints:
     """``count`` check points inside every node interval of ``mesh`` (equally spaced in ``tau``),
     each with the rows that ``sample`` comes within ``margin`` of their bound there (:func:`near_rows`).
 
@@ -246,7 +248,9 @@ def dense_check(solution, per_interval: int = 50, threshold: float = 0.0) -> Den
     found_t = times[best[cand_i, cand_r]]
     found_x = best_excess[cand_i, cand_r]
     width = np.maximum(spacing[best[cand_i, cand_r]], spacing[np.maximum(best[cand_i, cand_r] - 1, 0)])
-    local_t = np.clip(found_t[:, None] + np.linspace(-1.0, 1.0, LOCAL_POINTS)[None, :] * width[:, None], 0.0, solution.tf)
+    local_t = np.clip(
+        found_t[:, None] + np.linspace(-1.0, 1.0, LOCAL_POINTS)[None, :] * width[:, None], 0.0, solution.tf
+    )
     local_x = excess_at(local_t.ravel()).reshape(cand_i.size, LOCAL_POINTS, -1)[np.arange(cand_i.size), :, cand_r]
     pick = local_x.argmax(axis=1)
     local_best = local_x[np.arange(cand_i.size), pick]

@@ -25,10 +25,21 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
-__all__ = ["main", "run", "plan_report", "solve_report", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_INTERRUPTED"]
+__all__ = [
+    "main",
+    "run",
+    "plan_report",
+    "solve_report",
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_USAGE",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 #: default wall-clock cap of ``plan`` (s)
@@ -65,10 +76,18 @@ def _number(kind: str) -> Callable[[str], float]:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if math.isnan(value) or (math.isinf(value) and kind != "limit") or (kind == "limit" and math.isinf(value) and value < 0):
-            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}" if kind != "limit" else f"must be positive (or inf), got {text!r}")
+        if (
+            math.isnan(value)
+            or (math.isinf(value) and kind != "limit")
+            or (kind == "limit" and math.isinf(value) and value < 0)
+        ):
+            raise argparse.ArgumentTypeError(
+                f"must be finite, got {text!r}" if kind != "limit" else f"must be positive (or inf), got {text!r}"
+            )
         if (kind in ("positive", "limit") and value <= 0) or (kind == "non-negative" and value < 0):
-            raise argparse.ArgumentTypeError(f"must be {'positive' if kind != 'non-negative' else '>= 0'}, got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"must be {'positive' if kind != 'non-negative' else '>= 0'}, got {text!r}"
+            )
         return value
 
     return parse
@@ -89,7 +108,7 @@ def _integer(minimum: int) -> Callable[[str], int]:
 
 def _parser() -> argparse.ArgumentParser:
     guess_levels = ("simple", "position", "velocity", "orientation", "angular_rate")  # jaxtraj.pipeline.GUESS_LEVELS
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     world_help = "built-in world name (jaxtraj worlds) or path to a world JSON file"
     parser = _Parser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control",
@@ -113,27 +132,58 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
     pl.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     pl.add_argument("--init", default="single", choices=("single", "multi"), help="one segment, or one per path leg")
-    pl.add_argument("--tol", type=_number("positive"), default=1e-2, help="tolerance on the max absolute error (default 1e-2)")
+    pl.add_argument(
+        "--tol", type=_number("positive"), default=1e-2, help="tolerance on the max absolute error (default 1e-2)"
+    )
     pl.add_argument("--max-iterations", type=_integer(1), default=10)
-    pl.add_argument("--time-limit", type=_number("limit"), default=PLAN_TIME_LIMIT_S,
-                    help=f"wall-clock cap of the refinement (s, default {PLAN_TIME_LIMIT_S:g}; inf: none)")
+    pl.add_argument(
+        "--time-limit",
+        type=_number("limit"),
+        default=PLAN_TIME_LIMIT_S,
+        help=f"wall-clock cap of the refinement (s, default {PLAN_TIME_LIMIT_S:g}; inf: none)",
+    )
     pl.add_argument("--clearance", action="store_true", help="plan the path keeping the keep-out radius")
     _add_problem_options(pl)
-    pl.add_argument("--rule", default="algebraic", choices=("algebraic", "paper"),
-                    help="points a segment gets: error ~ N^-2 prediction (default) or the paper's P_k")
-    pl.add_argument("--dense-per-interval", type=_integer(2), default=50,
-                    help="samples per node interval of the collision check (default 50)")
-    pl.add_argument("--node-only", action="store_true",
-                    help="obstacle rows at the nodes only, no check rows between them (a collision then ends the run)")
-    pl.add_argument("--interval-checks", type=_integer(0), default=1, metavar="N",
-                    help="check points inside every node interval on every solve (default 1; 0: none)")
-    pl.add_argument("--no-dual-warm-start", action="store_true",
-                    help="warm-start each refinement step from the previous trajectory only, not its multipliers")
+    pl.add_argument(
+        "--rule",
+        default="algebraic",
+        choices=("algebraic", "paper"),
+        help="points a segment gets: error ~ N^-2 prediction (default) or the paper's P_k",
+    )
+    pl.add_argument(
+        "--dense-per-interval",
+        type=_integer(2),
+        default=50,
+        help="samples per node interval of the collision check (default 50)",
+    )
+    pl.add_argument(
+        "--node-only",
+        action="store_true",
+        help="obstacle rows at the nodes only, no check rows between them (a collision then ends the run)",
+    )
+    pl.add_argument(
+        "--interval-checks",
+        type=_integer(0),
+        default=1,
+        metavar="N",
+        help="check points inside every node interval on every solve (default 1; 0: none)",
+    )
+    pl.add_argument(
+        "--no-dual-warm-start",
+        action="store_true",
+        help="warm-start each refinement step from the previous trajectory only, not its multipliers",
+    )
     pl.add_argument("--retry-guess", action="append", default=[], metavar="LEVEL[+control]",
                     help="if the plan does not succeed, plan again from this guess level (repeatable, in order; "
                          "each attempt has --time-limit; the report lists every retry)")  # fmt: skip
-    pl.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE",
-                    help="IPOPT option for every solve (repeatable)")
+    pl.add_argument(
+        "--ipopt",
+        type=_ipopt_option,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="IPOPT option for every solve (repeatable)",
+    )
     pl.add_argument("--json", type=Path, help="write the report to this JSON file")
     pl.add_argument("--plot", type=Path, help="write the figures to this file (.png, .pdf, .svg)")
     pl.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -142,13 +192,21 @@ def _parser() -> argparse.ArgumentParser:
     lv = sub.add_parser("levels", help="compare initial-guess levels: a small grid of the paper's Tables III-VI",
                         parents=[common])  # fmt: skip
     lv.add_argument("--world", required=True, help=world_help)
-    lv.add_argument("--levels", nargs="+", default=["simple", "position", "orientation", "angular_rate+control"],
-                    help="levels, LEVEL or LEVEL+control (default: simple position orientation angular_rate+control)")
+    lv.add_argument(
+        "--levels",
+        nargs="+",
+        default=["simple", "position", "orientation", "angular_rate+control"],
+        help="levels, LEVEL or LEVEL+control (default: simple position orientation angular_rate+control)",
+    )
     lv.add_argument("--methods", nargs="+", default=["psm", "psem"], choices=("psm", "psem"))
     lv.add_argument("--init", default="single", choices=("single", "multi"))
     lv.add_argument("--raw", action="store_true", help="do not clip the guesses into the bounds and boundary values")
-    lv.add_argument("--time-limit", type=_number("limit"), default=LEVELS_TIME_LIMIT_S,
-                    help=f"wall-clock cap per run (s, default {LEVELS_TIME_LIMIT_S:g}; inf: none)")
+    lv.add_argument(
+        "--time-limit",
+        type=_number("limit"),
+        default=LEVELS_TIME_LIMIT_S,
+        help=f"wall-clock cap per run (s, default {LEVELS_TIME_LIMIT_S:g}; inf: none)",
+    )
     _add_problem_options(lv)
     lv.add_argument("--csv", type=Path, help="write the table to this CSV file")
     lv.add_argument("--plot", type=Path, help="write the trajectories side by side to this file (.png, .pdf, .svg)")
@@ -165,8 +223,14 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--hessian", default="exact", choices=("exact", "limited-memory"))
     _add_problem_options(solve)
     solve.add_argument("--max-iter", type=_integer(0), default=None, help="IPOPT max_iter")
-    solve.add_argument("--ipopt", type=_ipopt_option, action="append", default=[], metavar="KEY=VALUE",
-                       help="IPOPT option (repeatable), e.g. max_wall_time=60")
+    solve.add_argument(
+        "--ipopt",
+        type=_ipopt_option,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="IPOPT option (repeatable), e.g. max_wall_time=60",
+    )
     solve.add_argument("--json", type=Path, help="write the report to this JSON file")
     solve.add_argument("--plot", type=Path, help="write the top-view figure to this file (.png, .pdf, .svg)")
     solve.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -176,8 +240,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def _add_problem_options(parser: argparse.ArgumentParser) -> None:
     default = 0.05  # jaxtraj.uav.DEFAULT_TIME_WEIGHT (checked by the tests; not imported: it loads JAX)
-    parser.add_argument("--time-weight", type=_number("non-negative"), default=default, metavar="RHO",
-                        help=f"minimise J + RHO t_f (default {default}); 0 is the paper's problem exactly")
+    parser.add_argument(
+        "--time-weight",
+        type=_number("non-negative"),
+        default=default,
+        metavar="RHO",
+        help=f"minimise J + RHO t_f (default {default}); 0 is the paper's problem exactly",
+    )
 
 
 class _Heartbeat:
@@ -364,8 +433,10 @@ def _plan(args, ready: Callable[[], None]) -> int:
         dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
         interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
-    common = dict(method=args.method, guess=args.guess, init=args.init, control=args.control, settings=settings,
-                  options=dict(args.ipopt), time_weight=args.time_weight, retry=args.retry_guess)  # fmt: skip
+    common: dict[str, Any] = dict(
+        method=args.method, guess=args.guess, init=args.init, control=args.control, settings=settings,
+        options=dict(args.ipopt), time_weight=args.time_weight, retry=args.retry_guess,
+    )  # fmt: skip
     check_plan(world, points=None, model=CRAZYFLIE, **common)
     ready()
     heartbeat = None if args.quiet else _Heartbeat()
@@ -395,7 +466,8 @@ def _plan(args, ready: Callable[[], None]) -> int:
         f"{world.name}: {status} J={report['criterion']:.6g} eps_a,max={report['abs_error_max']:.3g} "
         f"iterations={report['refinement_iterations']} sum viol={report['sum_violation']:.3g} "
         f"obstacle viol={report['obstacle_violation']:.3g} min clearance={report['min_clearance_dense']:.3g} m "
-        f"total={result.time['total_s']:.2f}s (compile {result.time['compile_s']:.2f}s, solve {result.time['solve_s']:.2f}s)"
+        f"total={result.time['total_s']:.2f}s "
+        f"(compile {result.time['compile_s']:.2f}s, solve {result.time['solve_s']:.2f}s)"
     )
     for attempt in result.retries:
         print(f"  retried: the plan from the {attempt['guess']} guess stopped at {attempt['stop_reason']} "
@@ -419,7 +491,11 @@ def _levels(args, ready: Callable[[], None]) -> int:
     for spec in args.levels:
         parse_level(spec)  # bad specs fail before anything runs
     settings = RefinementSettings(time_limit_s=args.time_limit)
-    configs = [Config(world=args.world, init=args.init, level=spec, constraints=not args.raw, method=m) for spec in args.levels for m in args.methods]
+    configs = [
+        Config(world=args.world, init=args.init, level=spec, constraints=not args.raw, method=m)
+        for spec in args.levels
+        for m in args.methods
+    ]
     if args.init == "multi" and "psm" in args.methods:
         raise _UsageError("PSM solves a single segment: --init multi needs --methods psem")
     columns = ("level", "constr", "method", "status", "iterations", "criterion", "abs_error", "sum_violation",
@@ -475,7 +551,10 @@ def _worlds(args, ready: Callable[[], None]) -> int:
     ready()
     for name in available_worlds():
         w = load_world(name)
-        print(f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} {len(w.obstacle_centres):4d} obstacles")
+        print(
+            f"{name:16s} {w.dimension}D grid {'x'.join(map(str, w.grid.shape)):9s} "
+            f"{len(w.obstacle_centres):4d} obstacles"
+        )
     return EXIT_OK
 
 
@@ -524,8 +603,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             if isinstance(exc, PlanningError) or (isinstance(exc, ValueError) and not started[0]):
                 print(f"jaxtraj: error: {_one_line(exc)}", file=sys.stderr)
                 return EXIT_USAGE
-            print(f"jaxtraj: internal error: {type(exc).__name__}: {_one_line(exc)} (run with --debug for the traceback)",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"jaxtraj: internal error: {type(exc).__name__}: {_one_line(exc)} (run with --debug for the traceback)",
+                file=sys.stderr,
+            )
             return EXIT_INTERNAL
 
 

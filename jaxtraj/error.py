@@ -25,8 +25,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import chebyshev
-from .mesh import Mesh
 from .kernels import node_model, node_values
+from .mesh import Mesh
 from .solution import Solution
 
 __all__ = ["ErrorReport", "SIMPSON_INTERVALS", "simpson_weights", "discretisation_error"]

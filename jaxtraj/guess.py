@@ -11,8 +11,8 @@ tables' "Constr." column).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -44,7 +44,7 @@ class Guess:
             raise ValueError(f"a guess needs a finite positive final time, got tf={self.tf!r}")
 
     @classmethod
-    def from_arrays(cls, t, x, u, label: str = "arrays") -> "Guess":
+    def from_arrays(cls, t, x, u, label: str = "arrays") -> Guess:
         """Guess from samples: times ``t`` (K,), states ``x`` (K, n_x), controls ``u`` (K, n_u).
 
         Times must be strictly increasing and start at 0; values in between are linearly
@@ -71,7 +71,7 @@ class Guess:
         return cls(float(t[-1]), linear(x), linear(u), label)
 
     @classmethod
-    def from_solution(cls, solution, label: str = "warm start") -> "Guess":
+    def from_solution(cls, solution, label: str = "warm start") -> Guess:
         """The polynomial interpolant of an earlier :class:`~jaxtraj.solution.Solution`
         (the warm start of mesh refinement)."""
         return cls(solution.tf, solution.state, solution.control, label)
@@ -133,12 +133,14 @@ def constrain(guess: Guess, problem: OCP) -> Guess:
     return Guess(
         tf,
         clipped(guess.state, problem.state_lower, problem.state_upper, problem.initial_state, problem.final_state),
-        clipped(guess.control, problem.control_lower, problem.control_upper, problem.initial_control, problem.final_control),
+        clipped(
+            guess.control, problem.control_lower, problem.control_upper, problem.initial_control, problem.final_control
+        ),
         label=guess.label + "+constr",
     )
 
 
-def resolve_guess(problem: OCP, guess: "Guess | str") -> Guess:
+def resolve_guess(problem: OCP, guess: Guess | str) -> Guess:
     """A :class:`Guess` as given, or the named generic level (``"simple"``)."""
     if isinstance(guess, Guess):
         return guess

@@ -20,16 +20,25 @@ import re
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import Any, NamedTuple
 
-import cyipopt
+import cyipopt  # the wheel ships no type stubs: pyright cannot see cyipopt.Problem
 import numpy as np
 
 from . import _interrupt
 from .transcription import NLP
 
-__all__ = ["DEFAULT_OPTIONS", "IpoptIterate", "IpoptResult", "OptionError", "check_options", "run_ipopt", "SUCCESS_STATUSES"]
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "IpoptIterate",
+    "IpoptResult",
+    "OptionError",
+    "check_options",
+    "run_ipopt",
+    "SUCCESS_STATUSES",
+]
 
 #: Options we set unless the caller overrides them.
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -79,7 +88,7 @@ class _Probe:
         return np.zeros(0)
 
 
-def _captured_add_option(problem: cyipopt.Problem, key: str, value: Any) -> tuple[bool, str]:
+def _captured_add_option(problem: cyipopt.Problem, key: str, value: Any) -> tuple[bool, str]:  # pyright: ignore[reportAttributeAccessIssue]
     """Set one option; returns whether IPOPT accepted it and what IPOPT printed (on fd 1)."""
     sys.stdout.flush()
     saved = os.dup(1)
@@ -160,7 +169,7 @@ def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
         return {}
     if not isinstance(options, Mapping):
         raise OptionError(f"IPOPT options must be a mapping of names to values, got {type(options).__name__}")
-    probe = cyipopt.Problem(n=1, m=0, problem_obj=_Probe(), lb=[0.0], ub=[1.0], cl=[], cu=[])
+    probe = cyipopt.Problem(n=1, m=0, problem_obj=_Probe(), lb=[0.0], ub=[1.0], cl=[], cu=[])  # pyright: ignore[reportAttributeAccessIssue]
     typed: dict[str, Any] = {}
     for key, value in options.items():
         if not isinstance(key, str) or not key:
@@ -181,7 +190,9 @@ def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
             best = next((r for r in reasons if not r.startswith("takes")), reasons[0])
             raise OptionError(f"IPOPT option {key}={value!r}: {best}")
         if key == "linear_solver" and typed[key] not in LINEAR_SOLVERS:
-            raise OptionError(f"IPOPT option linear_solver={value!r}: this IPOPT build has {', '.join(LINEAR_SOLVERS)} only")
+            raise OptionError(
+                f"IPOPT option linear_solver={value!r}: this IPOPT build has {', '.join(LINEAR_SOLVERS)} only"
+            )
     return typed
 
 
@@ -244,16 +255,16 @@ class _Callbacks:
         self.calls = {"objective": 0, "constraints": 0, "gradient": 0, "jacobian": 0, "hessian": 0}
         self.iterations = 0
 
-    def _values(self, x):
+    def _values(self, x) -> tuple[float, np.ndarray]:
         key = x.tobytes()
-        if key != self._fg_key:
+        if self._fg is None or key != self._fg_key:
             self._fg = self.nlp.objective_and_constraints(x)
             self._fg_key = key
         return self._fg
 
-    def _derivatives(self, x):
+    def _derivatives(self, x) -> tuple[np.ndarray, np.ndarray]:
         key = x.tobytes()
-        if key != self._gj_key:
+        if self._gj is None or key != self._gj_key:
             self._gj = self.nlp.gradient_and_jacobian(x)
             self._gj_key = key
         return self._gj
@@ -290,7 +301,9 @@ class _Callbacks:
         self.iterations = int(iter_count)
         if self.monitor is not None:
             elapsed = time.perf_counter() - self.started
-            self.monitor(IpoptIterate(int(iter_count), float(obj_value), float(inf_pr), float(inf_du), float(mu), elapsed))
+            self.monitor(
+                IpoptIterate(int(iter_count), float(obj_value), float(inf_pr), float(inf_du), float(mu), elapsed)
+            )
         return not _interrupt.requested()  # False: IPOPT stops with User_Requested_Stop
 
 
@@ -320,7 +333,7 @@ def run_ipopt(
         opts.update(warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_mult_bound_push=1e-9)
     opts.update(check_options(options))
     callbacks = _Callbacks(nlp, monitor)
-    problem = cyipopt.Problem(
+    problem = cyipopt.Problem(  # pyright: ignore[reportAttributeAccessIssue]
         n=nlp.n_variables,
         m=nlp.n_constraints,
         problem_obj=callbacks,

@@ -15,9 +15,9 @@ random points (:func:`block_patterns`) and only the structural nonzeros are hand
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
-from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -135,7 +135,7 @@ def node_second(model: NodeModel, w, cost_weight, dyn_weight, path_weight, param
 
 def compilation_count() -> int:
     """Compiled variants of the node kernels so far (for tests of the no-recompilation rule)."""
-    return sum(k._cache_size() for k in (_values, _first, _second))
+    return sum(k._cache_size() for k in (_values, _first, _second))  # pyright: ignore[reportAttributeAccessIssue]
 
 
 @dataclass(frozen=True)

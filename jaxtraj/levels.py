@@ -33,8 +33,8 @@ Where we differ from the paper:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
-from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -45,7 +45,17 @@ from . import quadrotor
 from .guess import Guess
 from .quadrotor import CRAZYFLIE, Crazyflie
 
-__all__ = ["LEVELS", "SPLINE_CHUNK", "SPLINE_KNOTS", "waypoint_times", "position_spline", "flat_outputs", "spline_outputs", "check_level", "path_guess"]
+__all__ = [
+    "LEVELS",
+    "SPLINE_CHUNK",
+    "SPLINE_KNOTS",
+    "waypoint_times",
+    "position_spline",
+    "flat_outputs",
+    "spline_outputs",
+    "check_level",
+    "path_guess",
+]
 
 LEVELS = ("position", "velocity", "orientation", "angular_rate")
 

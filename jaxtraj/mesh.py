@@ -12,8 +12,8 @@ segments of the initial guess, and every break time is a decision variable (see
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -39,9 +39,13 @@ class Mesh:
     free_breaks: bool
 
     def __init__(
-        self, points: Sequence[int] | int, fractions: Sequence[float] | None = None, *, free_breaks: bool = False
+        self,
+        points: Sequence[int] | int,
+        fractions: Sequence[float] | np.ndarray | None = None,
+        *,
+        free_breaks: bool = False,
     ) -> None:
-        pts = (points,) if np.isscalar(points) else tuple(points)
+        pts: tuple = (points,) if isinstance(points, (int, np.integer)) else tuple(points)
         if not pts:
             raise ValueError("a mesh needs at least one segment")
         for n in pts:
@@ -62,18 +66,18 @@ class Mesh:
         object.__setattr__(self, "free_breaks", bool(free_breaks))
 
     @classmethod
-    def single(cls, points: int) -> "Mesh":
+    def single(cls, points: int) -> Mesh:
         """One segment of ``points`` CGL points (PSM)."""
         return cls((points,))
 
     @classmethod
-    def uniform(cls, segments: int, points: int, *, free_breaks: bool = False) -> "Mesh":
+    def uniform(cls, segments: int, points: int, *, free_breaks: bool = False) -> Mesh:
         """``segments`` equal segments of ``points`` points each (PSEM)."""
         if int(segments) != segments or segments < 1:
             raise ValueError(f"segments must be a positive integer, got {segments!r}")
         return cls((points,) * int(segments), free_breaks=free_breaks)
 
-    def with_segments(self, points: Sequence[int], fractions: Sequence[float]) -> "Mesh":
+    def with_segments(self, points: Sequence[int], fractions: Sequence[float] | np.ndarray) -> Mesh:
         """A mesh of other segments with the same ``free_breaks`` setting."""
         return Mesh(points, fractions, free_breaks=self.free_breaks)
 

@@ -19,8 +19,9 @@ only in numbers share compiled code.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -155,7 +156,9 @@ class OCP:
         else:
             tf_guess = float(self.tf_guess)
             if not (np.isfinite(tf_guess) and tf_guess > 0 and tf_min <= tf_guess <= tf_max):
-                raise ValueError(f"tf_guess must be finite, positive and within tf_bounds {self.tf_bounds}, got {self.tf_guess!r}")
+                raise ValueError(
+                    f"tf_guess must be finite, positive and within tf_bounds {self.tf_bounds}, got {self.tf_guess!r}"
+                )
         set_("tf_guess", tf_guess)
         rho = float(self.time_weight)
         if not (np.isfinite(rho) and rho >= 0.0):

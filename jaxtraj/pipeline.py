@@ -25,14 +25,15 @@ see :mod:`jaxtraj.refinement`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from .guess import Guess, constrain, simple_guess
-from .levels import LEVELS, check_level, path_guess, waypoint_times
 from .ipopt import IpoptIterate, check_options
+from .levels import LEVELS, check_level, path_guess, waypoint_times
 from .mesh import MIN_POINTS, Mesh
 from .ocp import OCP
 from .planning import GridPath, plan
@@ -43,7 +44,18 @@ from .transcription import check_size
 from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
 from .worlds import World
 
-__all__ = ["GUESS_LEVELS", "INITS", "PlanResult", "check_plan", "parse_guess", "plan_trajectory", "initial_mesh", "check_guess", "make_guess", "table_measures"]
+__all__ = [
+    "GUESS_LEVELS",
+    "INITS",
+    "PlanResult",
+    "check_plan",
+    "parse_guess",
+    "plan_trajectory",
+    "initial_mesh",
+    "check_guess",
+    "make_guess",
+    "table_measures",
+]
 
 GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
@@ -196,7 +208,9 @@ def check_plan(
         raise ValueError(f"init must be one of {INITS}, got {init!r}")
     if method == "psm" and init == "multi":
         raise ValueError("PSM solves a single segment; use init='single' or method='psem'")
-    if points is not None and (isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS):
+    if points is not None and (
+        isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS
+    ):
         raise ValueError(f"points must be an integer >= {MIN_POINTS} (or None: settings.min_points), got {points!r}")
     check_guess(guess, control)
     attempts = [(guess, control)] + [parse_guess(spec) for spec in retry]
@@ -256,8 +270,19 @@ def plan_trajectory(
         PlanningError: no grid path from the start to the goal.
     """
     start = time.perf_counter()
-    problem, options, n_points, attempts = check_plan(world, method=method, guess=guess, init=init, control=control, settings=settings, points=points, model=model,
-                                                      options=options, time_weight=time_weight, retry=retry)  # fmt: skip
+    problem, options, n_points, attempts = check_plan(
+        world,
+        method=method,
+        guess=guess,
+        init=init,
+        control=control,
+        settings=settings,
+        points=points,
+        model=model,
+        options=options,
+        time_weight=time_weight,
+        retry=retry,
+    )
     t_path = time.perf_counter()
     path = plan(world, "lazy-theta", clearance=clearance_path)
     path_s = time.perf_counter() - t_path
@@ -265,9 +290,20 @@ def plan_trajectory(
     guess_s, history, retries = 0.0, [], []
     for k, (level, with_control) in enumerate(attempts):
         t0 = time.perf_counter()
-        first_guess = make_guess(level, world, path, problem, model=model, control=with_control, constraints=constraints)
+        first_guess = make_guess(
+            level, world, path, problem, model=model, control=with_control, constraints=constraints
+        )
         guess_s += time.perf_counter() - t0
-        refinement = refine(problem, mesh, first_guess, method=method, settings=settings, options=options, progress=progress, monitor=monitor)
+        refinement = refine(
+            problem,
+            mesh,
+            first_guess,
+            method=method,
+            settings=settings,
+            options=options,
+            progress=progress,
+            monitor=monitor,
+        )
         history += refinement.history
         if refinement.success or refinement.stop_reason == "interrupted" or k == len(attempts) - 1:
             break

@@ -10,6 +10,7 @@ to a file (atomically, :func:`jaxtraj.output.save_figure`). The single-panel fun
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import matplotlib
 import numpy as np
@@ -32,7 +33,7 @@ def save(fig: Figure, out: str | Path) -> Path:
 
 def _axes(ax: Axes | None, figsize=(6, 6), dpi: int = 120) -> tuple[Figure, Axes]:
     if ax is not None:
-        return ax.get_figure(), ax
+        return cast(Figure, ax.get_figure()), ax
     fig = Figure(figsize=figsize, dpi=dpi)
     return fig, fig.subplots()
 
@@ -71,7 +72,9 @@ def plot_trajectory_xy(
     _draw_speed(ax, fig, solution)
     ax.plot(solution.states[:, 0], solution.states[:, 1], "k.", ms=4, label="nodes", zorder=4)
     status = "converged" if solution.success else f"NOT converged: {solution.message[:40]}"
-    ax.set_title(title or f"{world.name}: J = {solution.objective:.3g}, t_f = {solution.tf:.2f} s ({status})", fontsize=9)
+    ax.set_title(
+        title or f"{world.name}: J = {solution.objective:.3g}, t_f = {solution.tf:.2f} s ({status})", fontsize=9
+    )
     ax.legend(loc="upper left", fontsize=7)
     return fig
 
@@ -148,7 +151,13 @@ def plot_plan(result) -> Figure:
     e.legend(fontsize=7)
     starts = np.concatenate([it[:, 0] for it in err.interval_times])
     widths = np.concatenate([np.diff(it, axis=1)[:, 0] for it in err.interval_times])
-    f.bar(starts, np.concatenate(err.absolute), width=widths, align="edge", color=matplotlib.colormaps["tab10"](segments % 10))
+    f.bar(
+        starts,
+        np.concatenate(err.absolute),
+        width=widths,
+        align="edge",
+        color=matplotlib.colormaps["tab10"](segments % 10),
+    )
     for tb in sol.break_times[1:-1]:
         f.axvline(tb, color="k", lw=0.8, ls="--")
     f.axhline(result.refinement.history[-1].abs_error_max, color="tab:red", lw=0.8, label="eps_a,max")
@@ -180,7 +189,9 @@ def plot_trajectories(results, *, labels=None, columns: int = 3) -> Figure:
         ax.plot(wp[:, 0], wp[:, 1], "--", color="tab:blue", lw=1, zorder=3)
         _draw_speed(ax, fig, result.solution)
         status = "ok" if result.success else result.refinement.stop_reason
-        ax.set_title(f"{label}\nJ = {result.solution.objective:.4g}, t_f = {result.solution.tf:.3g} s ({status})", fontsize=9)
-    for ax in list(axes.flat)[len(results):]:
+        ax.set_title(
+            f"{label}\nJ = {result.solution.objective:.4g}, t_f = {result.solution.tf:.3g} s ({status})", fontsize=9
+        )
+    for ax in list(axes.flat)[len(results) :]:
         ax.axis("off")
     return fig

@@ -59,13 +59,14 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from . import _interrupt, chebyshev
-from .checks import DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
+from .checks import CheckPoints, DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
 from .error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
 from .guess import Guess, resolve_guess
 from .ipopt import IpoptIterate
@@ -74,7 +75,16 @@ from .ocp import OCP
 from .solution import Solution
 from .solver import solve
 
-__all__ = ["RefinementSettings", "IterationRecord", "Refinement", "points_to_add", "new_points", "refine_psm", "refine_psem", "refine"]
+__all__ = [
+    "RefinementSettings",
+    "IterationRecord",
+    "Refinement",
+    "points_to_add",
+    "new_points",
+    "refine_psm",
+    "refine_psem",
+    "refine",
+]
 
 METHODS = ("psm", "psem")
 #: points every segment gets when a mesh within tolerance fails to converge twice (P_k's minimum)
@@ -331,7 +341,9 @@ def refine(
         guess = resolve_guess(problem, guess)
         node_rows, checks = _path_rows(problem, mesh, guess, required, settings, first=previous is None)
         warm = previous if settings.dual_warm_start else None
-        solution = solve(problem, mesh, guess, options=opts, warm_start=warm, node_rows=node_rows, checks=checks, monitor=monitor)
+        solution = solve(
+            problem, mesh, guess, options=opts, warm_start=warm, node_rows=node_rows, checks=checks, monitor=monitor
+        )
         report = discretisation_error(solution, settings.n_simpson)
         check = dense_check(solution, settings.dense_per_interval, -NEAR * settings.path_tolerance)
         clear = check.max_excess <= settings.path_tolerance
@@ -380,7 +392,9 @@ def refine(
         elif report.abs_max <= settings.tolerance:
             # the same mesh failed twice: more points in every segment
             points = [min(n + MIN_ADDED, settings.max_points) for n in mesh.points]
-            new_mesh = None if list(mesh.points) == points else mesh.with_segments(points, np.diff(solution.break_times))
+            new_mesh = (
+                None if list(mesh.points) == points else mesh.with_segments(points, np.diff(solution.break_times))
+            )
         elif method == "psm":
             new_mesh = refine_psm(mesh, report, settings)
         else:
@@ -389,7 +403,12 @@ def refine(
             stop_reason = "max_points"
             break
         mesh, guess, previous = new_mesh, Guess.from_solution(solution), solution
-    if stop_reason not in ("tolerance", "interrupted") and solution.success and report.abs_max <= settings.tolerance and not clear:
+    if (
+        stop_reason not in ("tolerance", "interrupted")
+        and solution.success
+        and report.abs_max <= settings.tolerance
+        and not clear
+    ):
         stop_reason = "collision"
     return Refinement(solution, report, history, check, stop_reason)
 
@@ -402,12 +421,14 @@ def _adds_rows(
     same_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
     mask, before = _path_rows(problem, same_mesh, Guess.from_solution(solution), required, settings)
     more_mask, after = _path_rows(problem, same_mesh, Guess.from_solution(solution), grown, settings)
+    if mask is None or more_mask is None or before is None or after is None:
+        return False  # no path rows at all
     return bool(more_mask.sum() > mask.sum() or len(after) > len(before))
 
 
 def _path_rows(
     problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, settings: RefinementSettings, first: bool = False
-):
+) -> tuple[np.ndarray | None, CheckPoints | None]:
     """The node-row mask and check points of the next solve: rows near the guess at each node
     (``row_margin``), every required place, mapped onto ``mesh`` with the guess's break times,
     and the interval check points near the guess (``interval_checks``, ``check_margin``)."""

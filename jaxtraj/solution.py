@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from . import chebyshev
-from .mesh import Mesh
 from .kernels import node_model, node_values
+from .mesh import Mesh
 from .ocp import OCP
 
 __all__ = ["Solution", "Timings", "Metrics", "dense_times", "bound_excess", "compute_metrics"]

@@ -4,18 +4,19 @@ from __future__ import annotations
 
 import time
 import weakref
+from collections.abc import Callable, Mapping
 from dataclasses import replace
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from .checks import CheckPoints
 from .guess import Guess, resolve_guess
 from .ipopt import IpoptIterate, check_options, run_ipopt
+from .kernels import BlockPatterns, block_patterns
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution, Timings, compute_metrics, dense_times
-from .kernels import BlockPatterns, block_patterns
 from .transcription import NLP, check_size, transcribe
 from .warmstart import carry_multipliers
 
@@ -23,7 +24,7 @@ __all__ = ["solve", "build_nlp", "initial_point"]
 
 # Block patterns depend only on the problem's functions; detecting them compiles and runs the
 # node kernels at random points, so keep them per problem (saves time only, never changes a result).
-_PATTERNS: "weakref.WeakKeyDictionary[OCP, BlockPatterns]" = weakref.WeakKeyDictionary()
+_PATTERNS: weakref.WeakKeyDictionary[OCP, BlockPatterns] = weakref.WeakKeyDictionary()
 
 
 def _patterns(problem: OCP) -> tuple[BlockPatterns, float]:

@@ -16,9 +16,10 @@ from __future__ import annotations
 import csv
 import io
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,17 @@ from .refinement import RefinementSettings
 from .uav import DEFAULT_TIME_WEIGHT
 from .worlds import World, load_world
 
-__all__ = ["LEVEL_SPECS", "Config", "paper_grid", "parse_level", "run_config", "run_grid", "markdown_table", "write_csv", "COLUMNS"]
+__all__ = [
+    "LEVEL_SPECS",
+    "Config",
+    "paper_grid",
+    "parse_level",
+    "run_config",
+    "run_grid",
+    "markdown_table",
+    "write_csv",
+    "COLUMNS",
+]
 
 LEVEL_SPECS = ("simple", "position", "velocity", "orientation", "angular_rate", "angular_rate+control")
 
@@ -77,7 +88,7 @@ def paper_grid(
 
 def _base_row(config: Config, status: str, total_s: float) -> dict:
     """The row of ``config`` with ``status`` and ``total_s``; every measure NaN until filled."""
-    row = {k: float("nan") for k in COLUMNS}
+    row: dict[str, Any] = {k: float("nan") for k in COLUMNS}
     row.update(world=config.world, init=config.init, level=config.level, constr="yes" if config.constraints else "no",
                method=config.method.upper(), status=status, total_s=total_s, points="", segments="")  # fmt: skip
     return row
@@ -99,9 +110,16 @@ def run_config(
     try:
         level, control = parse_level(config.level)
         result = plan_trajectory(
-            world, method=config.method, guess=level, init=config.init, control=control, constraints=config.constraints, settings=settings, time_weight=time_weight,
+            world,
+            method=config.method,
+            guess=level,
+            init=config.init,
+            control=control,
+            constraints=config.constraints,
+            settings=settings,
+            time_weight=time_weight,
             monitor=monitor,
-        )  # fmt: skip
+        )
     except Exception as exc:  # a broken cell must show up in the table, not end the grid
         return _base_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
     m, sol = result.measures, result.solution
@@ -142,7 +160,9 @@ def run_grid(
             break
         if config.world not in worlds:
             worlds[config.world] = load_world(config.world)
-        row, result = run_config(config, settings=settings, world=worlds[config.world], time_weight=time_weight, monitor=monitor)
+        row, result = run_config(
+            config, settings=settings, world=worlds[config.world], time_weight=time_weight, monitor=monitor
+        )
         rows.append(row)
         results.append(result)
         if progress:
@@ -174,4 +194,3 @@ def write_csv(rows: Sequence[dict], path: Path | None = None, columns: Sequence[
     if path is not None:
         write_text(path, buffer.getvalue())
     return buffer.getvalue()
-

@@ -59,8 +59,8 @@ import scipy.sparse as sp
 
 from . import chebyshev
 from .checks import CheckPoints
-from .mesh import Mesh
 from .kernels import BlockPatterns, NodeModel, block_patterns, node_first, node_model, node_second, node_values
+from .mesh import Mesh
 from .ocp import OCP
 
 __all__ = ["NLP", "transcribe"]
@@ -190,7 +190,12 @@ class NLP:
             weights[np.arange(self.n_check_rows), self.checks.row] = nu
             zeros = np.zeros(self.n_check_rows)
             check_hess = node_second(
-                self.model, a["check_interp"] @ w, zeros, np.zeros((self.n_check_rows, nx)), weights, self.problem.params
+                self.model,
+                a["check_interp"] @ w,
+                zeros,
+                np.zeros((self.n_check_rows, nx)),
+                weights,
+                self.problem.params,
             )[0]
             entry = a["check_hess_entry"]
             raw.append(a["check_hess_weight"] * check_hess[entry, a["check_hess_a"], a["check_hess_b"]])
@@ -408,7 +413,10 @@ def transcribe(
     z_scale = np.concatenate([np.tile(w_scale, n_nodes), np.full(n_theta, t_scale)])
     lower_w = np.tile(np.concatenate([problem.state_lower, problem.control_lower]), (n_nodes, 1))
     upper_w = np.tile(np.concatenate([problem.state_upper, problem.control_upper]), (n_nodes, 1))
-    for node_idx, xs, us in ((0, problem.initial_state, problem.initial_control), (-1, problem.final_state, problem.final_control)):
+    for node_idx, xs, us in (
+        (0, problem.initial_state, problem.initial_control),
+        (-1, problem.final_state, problem.final_control),
+    ):
         fixed = np.concatenate([xs, us])
         mask = ~np.isnan(fixed)
         lower_w[node_idx, mask] = fixed[mask]

@@ -49,14 +49,21 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import KDTree
 
 from . import quadrotor
 from .ocp import OCP
 from .quadrotor import CRAZYFLIE, Crazyflie
 from .worlds import World
 
-__all__ = ["uav_problem", "clearance", "keep_out_excess", "quaternion_norm_error", "DEFAULT_TIME_WEIGHT", "CLEARANCE_TOLERANCE"]
+__all__ = [
+    "uav_problem",
+    "clearance",
+    "keep_out_excess",
+    "quaternion_norm_error",
+    "DEFAULT_TIME_WEIGHT",
+    "CLEARANCE_TOLERANCE",
+]
 
 #: ``rho`` of the objective ``J + rho t_f`` (criterion units per second); see the module docstring
 DEFAULT_TIME_WEIGHT = 0.05
@@ -131,9 +138,7 @@ def uav_problem(
     tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
     q_upper = 1.0 if literal_quaternion_norm else np.inf
     q_lower_vec = -1.0 if literal_quaternion_norm else -np.inf
-    state_lower = np.concatenate(
-        [world.position_bounds[:, 0], [-vmax] * 3, [0.0], [q_lower_vec] * 3, [-np.inf] * 3]
-    )
+    state_lower = np.concatenate([world.position_bounds[:, 0], [-vmax] * 3, [0.0], [q_lower_vec] * 3, [-np.inf] * 3])
     state_upper = np.concatenate([world.position_bounds[:, 1], [vmax] * 3, [q_upper] * 4, [np.inf] * 3])
     n_obs = len(world.obstacle_centres)
     if literal_quaternion_norm:
@@ -185,7 +190,9 @@ def keep_out_excess(world: World, positions) -> np.ndarray:
     out = np.zeros(len(p))
     if len(world.obstacle_centres) == 0:
         return out
-    pairs = cKDTree(p).sparse_distance_matrix(cKDTree(world.obstacle_centres), world.keep_out_radius, output_type="ndarray")
+    pairs = KDTree(p).sparse_distance_matrix(
+        KDTree(world.obstacle_centres), world.keep_out_radius, output_type="ndarray"
+    )
     np.add.at(out, pairs["i"], world.keep_out_radius - pairs["v"])
     return out
 

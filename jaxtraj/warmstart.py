@@ -63,7 +63,9 @@ def _path_places(nlp_mesh: Mesh, break_times, node_rows, checks):
     return np.concatenate([t_nodes, checks.times(break_times)]), np.concatenate([row, checks.row]).astype(np.int64)
 
 
-def carry_multipliers(previous: Solution, nlp: NLP, break_times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def carry_multipliers(
+    previous: Solution, nlp: NLP, break_times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Multipliers ``(constraint (m,), lower (n,), upper (n,))`` for ``nlp`` from ``previous``.
 
     Args:
@@ -73,7 +75,11 @@ def carry_multipliers(previous: Solution, nlp: NLP, break_times: np.ndarray) -> 
     """
     problem = nlp.problem
     old_problem = previous.problem
-    if (old_problem.n_states, old_problem.n_controls, old_problem.n_path) != (problem.n_states, problem.n_controls, problem.n_path):
+    if (old_problem.n_states, old_problem.n_controls, old_problem.n_path) != (
+        problem.n_states,
+        problem.n_controls,
+        problem.n_path,
+    ):
         raise ValueError("warm_start must be a solution of a problem with the same states, controls and path rows")
     if previous.node_rows is None or previous.checks is None:
         raise ValueError("warm_start must be a Solution returned by jaxtraj.solve (it records the NLP's path rows)")
@@ -115,9 +121,12 @@ def carry_multipliers(previous: Solution, nlp: NLP, break_times: np.ndarray) -> 
     def node_bounds(z_old):
         old_nodes = z_old[: old_mesh.n_nodes * nw].reshape(-1, nw)
         density = old_nodes / o_node_w[:, None]
-        values = _interpolate_by_segment(
-            o_seg[first], o_t[first], density, old_breaks, n_seg[new_first], n_t[new_first], n_tau[new_first]
-        ) * n_node_w[:, None]
+        values = (
+            _interpolate_by_segment(
+                o_seg[first], o_t[first], density, old_breaks, n_seg[new_first], n_t[new_first], n_tau[new_first]
+            )
+            * n_node_w[:, None]
+        )
         values[0], values[-1] = old_nodes[0], old_nodes[-1]
         return np.concatenate([values.ravel(), np.zeros(nlp.n_variables - nlp.n_nodes * nw)])
 

@@ -21,6 +21,7 @@ POSITIONAL = {
 
 
 def test_every_exported_name_resolves():
+    assert jt.__all__ == sorted(jt._EXPORTS)  # the literal list (for static analysis) is the lazy table
     for name in jt.__all__:
         assert getattr(jt, name) is not None, name
 
@@ -30,7 +31,9 @@ def test_options_are_keyword_only(function):
     params = list(inspect.signature(function).parameters.values())
     n = POSITIONAL[function]
     assert all(p.kind is p.POSITIONAL_OR_KEYWORD for p in params[:n])
-    assert all(p.kind is p.KEYWORD_ONLY for p in params[n:]), [p.name for p in params[n:] if p.kind is not p.KEYWORD_ONLY]
+    assert all(p.kind is p.KEYWORD_ONLY for p in params[n:]), [
+        p.name for p in params[n:] if p.kind is not p.KEYWORD_ONLY
+    ]
 
 
 def test_a_positional_option_is_refused():

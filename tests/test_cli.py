@@ -7,15 +7,49 @@ import pytest
 from jaxtraj.cli import main
 
 FIELDS = [
-    "world", "method", "guess", "success", "status", "message", "objective", "tf", "nlp_iterations", "points",
-    "segments", "variables", "constraints", "jacobian_nonzeros", "hessian_nonzeros", "max_defect", "sum_violation",
-    "obstacle_violation", "obstacle_violation_dense", "min_clearance_dense", "time", "trajectory",
+    "world",
+    "method",
+    "guess",
+    "success",
+    "status",
+    "message",
+    "objective",
+    "tf",
+    "nlp_iterations",
+    "points",
+    "segments",
+    "variables",
+    "constraints",
+    "jacobian_nonzeros",
+    "hessian_nonzeros",
+    "max_defect",
+    "sum_violation",
+    "obstacle_violation",
+    "obstacle_violation_dense",
+    "min_clearance_dense",
+    "time",
+    "trajectory",
 ]
 
 
 def test_solve_writes_json_and_plot(tmp_path, capsys):
     out, png = tmp_path / "r.json", tmp_path / "r.png"
-    rc = main(["solve", "--world", "simple2", "--points", "15", "--guess", "position", "--json", str(out), "--plot", str(png), "--no-cache"])
+    rc = main(
+        [
+            "solve",
+            "--world",
+            "simple2",
+            "--points",
+            "15",
+            "--guess",
+            "position",
+            "--json",
+            str(out),
+            "--plot",
+            str(png),
+            "--no-cache",
+        ]
+    )
     report = json.loads(out.read_text())
     assert all(k in report for k in FIELDS)
     # IPOPT converges, but 15 nodes leave the trajectory cutting a corner between them: not a success

@@ -11,7 +11,15 @@ import pytest
 import jaxtraj as jt
 from jaxtraj import quadrotor as qd
 from jaxtraj.guess import constrain
-from jaxtraj.levels import LEVELS, _piecewise_cubic, flat_outputs, path_guess, position_spline, spline_outputs, waypoint_times
+from jaxtraj.levels import (
+    LEVELS,
+    _piecewise_cubic,
+    flat_outputs,
+    path_guess,
+    position_spline,
+    spline_outputs,
+    waypoint_times,
+)
 from jaxtraj.pipeline import make_guess
 
 M = jt.CRAZYFLIE
@@ -54,7 +62,9 @@ def test_circular_arc_matches_the_analytic_attitude_rates_and_controls():
     t = np.linspace(0.0, 3.0, 11)
     out = flat_outputs(arc, t)
     q, omega, _, thrust, torque = arc_truth(t)
-    np.testing.assert_allclose(out["velocity"][:, :2], RADIUS * OMEGA * np.stack([-np.sin(OMEGA * t), np.cos(OMEGA * t)], -1), atol=1e-13)
+    np.testing.assert_allclose(
+        out["velocity"][:, :2], RADIUS * OMEGA * np.stack([-np.sin(OMEGA * t), np.cos(OMEGA * t)], -1), atol=1e-13
+    )
     np.testing.assert_allclose(out["quaternion"], q, atol=1e-13)
     np.testing.assert_allclose(np.linalg.norm(out["quaternion"], axis=1), 1.0, atol=1e-14)
     np.testing.assert_allclose(out["rate"], omega, atol=1e-12)
@@ -184,7 +194,10 @@ def test_constrained_guess_respects_bounds_and_boundary_values():
     x, u = clipped.sample(t)
     # the raw spline overshoots the 2 m/s speed limit and starts tilted: clipping matters
     assert np.abs(x_raw[:, 3:6]).max() > M.velocity_max and x_raw[0, 6] < 1.0
-    for values, lower, upper in ((x, problem.state_lower, problem.state_upper), (u, problem.control_lower, problem.control_upper)):
+    for values, lower, upper in (
+        (x, problem.state_lower, problem.state_upper),
+        (u, problem.control_lower, problem.control_upper),
+    ):
         assert np.all(values >= lower) and np.all(values <= upper)
     np.testing.assert_array_equal(x[0], problem.initial_state)
     np.testing.assert_array_equal(x[-1], problem.final_state)
@@ -208,7 +221,10 @@ def test_constrain_keeps_free_boundary_values_free():
 def test_make_guess_levels_and_errors():
     world = jt.load_world("simple2")
     problem, path = jt.uav_problem(world), jt.planning.plan(world)
-    simple, raw = make_guess("simple", world, path, problem), make_guess("simple", world, path, problem, constraints=False)
+    simple, raw = (
+        make_guess("simple", world, path, problem),
+        make_guess("simple", world, path, problem, constraints=False),
+    )
     assert (simple.label, raw.label) == ("simple+constr", "simple")
     t = np.linspace(0.0, simple.tf, 7)
     np.testing.assert_array_equal(simple.sample(t)[0], raw.sample(t)[0])  # already inside bounds and BCs

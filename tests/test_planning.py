@@ -130,7 +130,9 @@ def test_shipped_worlds(name):
         assert lt.length_cells <= polyline_length(stored) + 1e-9
     if blocked.size <= 400:  # the reference Dijkstra builds its graph in pure Python
         graph, index = reference_graph(blocked, neighbourhood)
-        assert a.length_cells == pytest.approx(dijkstra(graph, indices=index[tuple(world.start_cell)])[index[tuple(world.goal_cell)]])
+        assert a.length_cells == pytest.approx(
+            dijkstra(graph, indices=index[tuple(world.start_cell)])[index[tuple(world.goal_cell)]]
+        )
     path = plan(world)
     np.testing.assert_allclose(path.waypoints_m[0], world.start)
     np.testing.assert_allclose(path.waypoints_m[-1], world.goal)
@@ -208,7 +210,16 @@ def test_cli_path_json_and_plot(tmp_path, capsys):
     out, png = tmp_path / "p.json", tmp_path / "p.png"
     assert main(["path", "--world", "random_columns", "--json", str(out), "--plot", str(png)]) == 0
     data = json.loads(out.read_text())
-    for key in ("world", "algorithm", "waypoints_cells", "waypoints_m", "length_m", "expansions", "time_s", "min_clearance_m"):
+    for key in (
+        "world",
+        "algorithm",
+        "waypoints_cells",
+        "waypoints_m",
+        "length_m",
+        "expansions",
+        "time_s",
+        "min_clearance_m",
+    ):
         assert key in data
     assert data["world"] == "random_columns" and data["algorithm"] == "lazy-theta"
     assert png.stat().st_size > 10_000

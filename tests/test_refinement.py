@@ -7,6 +7,7 @@ from dataclasses import replace
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import double_integrator as shared_double_integrator
 from scipy.integrate import quad
 
 import jaxtraj as jt
@@ -18,8 +19,6 @@ from jaxtraj.pipeline import plan_trajectory
 from jaxtraj.refinement import RefinementSettings, points_to_add, refine, refine_psem, refine_psm
 from jaxtraj.uav import clearance
 
-from helpers import double_integrator as shared_double_integrator
-
 
 def double_integrator():
     return shared_double_integrator(tf_bounds=(1, 1))
@@ -28,7 +27,9 @@ def double_integrator():
 def with_nodes(solution, problem, mesh, tf, states):
     t = mesh.node_times(np.array([0.0, tf]))
     controls = np.zeros((len(t), problem.n_controls))
-    return replace(solution, problem=problem, mesh=mesh, break_times=np.array([0.0, tf]), times=t, states=states, controls=controls)
+    return replace(
+        solution, problem=problem, mesh=mesh, break_times=np.array([0.0, tf]), times=t, states=states, controls=controls
+    )
 
 
 def test_simpson_weights():
@@ -57,8 +58,10 @@ def test_error_converges_to_quadrature():
     mesh = jt.Mesh.single(5)
     sol = with_nodes(base, prob, mesh, 2.0, np.exp(mesh.node_times(np.array([0.0, 2.0])))[:, None])
     exact = np.array(
-        [quad(lambda t: abs(sol.state_derivative(t)[0, 0] - sol.state(t)[0, 0]), a, b, epsabs=1e-14, limit=200)[0]
-         for a, b in discretisation_error(sol).interval_times[0]]  # fmt: skip
+        [
+            quad(lambda t: abs(sol.state_derivative(t)[0, 0] - sol.state(t)[0, 0]), a, b, epsabs=1e-14, limit=200)[0]
+            for a, b in discretisation_error(sol).interval_times[0]
+        ]  # fmt: skip
     )
     coarse = discretisation_error(sol, 10).absolute[0]
     fine = discretisation_error(sol, 200).absolute[0]
@@ -152,7 +155,9 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
 
 
 def test_refinement_stops_at_max_iterations_and_says_so(simple2):
-    result = plan_trajectory(simple2, method="psm", guess="position", settings=RefinementSettings(max_iterations=2, rule="paper"))
+    result = plan_trajectory(
+        simple2, method="psm", guess="position", settings=RefinementSettings(max_iterations=2, rule="paper")
+    )
     assert result.refinement.stop_reason == "max_iterations" and not result.success
     assert [r.points for r in result.refinement.history] == [(15,), (18,)]
 

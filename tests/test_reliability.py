@@ -17,9 +17,19 @@ import tracemalloc
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import double_integrator
 
 from jaxtraj import OCP, Mesh, _interrupt, load_world, solve
-from jaxtraj.cli import EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, PLAN_TIME_LIMIT_S, _Heartbeat, _parser, main
+from jaxtraj.cli import (
+    EXIT_FAILED,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    PLAN_TIME_LIMIT_S,
+    _Heartbeat,
+    _parser,
+    main,
+)
 from jaxtraj.ipopt import IpoptIterate, OptionError, check_options
 from jaxtraj.output import strict, to_json, write_text
 from jaxtraj.pipeline import plan_trajectory
@@ -28,8 +38,6 @@ from jaxtraj.refinement import RefinementSettings, refine
 from jaxtraj.transcription import MAX_NLP_BYTES, nlp_bytes
 from jaxtraj.uav import DEFAULT_TIME_WEIGHT, keep_out_excess, uav_problem
 from jaxtraj.worlds import WorldError, _data_dir, world_from_dict
-
-from helpers import double_integrator
 
 
 def shipped(name="simple2"):
@@ -139,7 +147,17 @@ def test_world_file_that_is_not_utf8_names_the_file(tmp_path, capsys):
 
 
 def test_every_shipped_world_passes_the_checks():
-    for name in ("columns", "forest", "orchard", "random_columns", "random_spheres", "simple", "simple2", "simple3", "walls"):
+    for name in (
+        "columns",
+        "forest",
+        "orchard",
+        "random_columns",
+        "random_spheres",
+        "simple",
+        "simple2",
+        "simple3",
+        "walls",
+    ):
         load_world(name)
 
 
@@ -156,8 +174,15 @@ def test_start_in_a_keep_out_zone_is_refused_before_any_solve(tmp_path, capsys):
     for command in (["plan"], ["solve"], ["levels", "--levels", "position"]):
         start = time.perf_counter()
         rc, out, err = run_cli(command + ["--world", str(path), "--no-cache"], capsys)
-        assert rc == EXIT_USAGE and out == "" and time.perf_counter() - start < 60  # no solve ran (a hang would not end)
-        assert_one_line(err, "world " + str(path), "start [-0.173913, -1.652174, 1.0] lies within the keep-out radius", "cell [1, 3]")
+        assert (
+            rc == EXIT_USAGE and out == "" and time.perf_counter() - start < 60
+        )  # no solve ran (a hang would not end)
+        assert_one_line(
+            err,
+            "world " + str(path),
+            "start [-0.173913, -1.652174, 1.0] lies within the keep-out radius",
+            "cell [1, 3]",
+        )
 
 
 def test_shipped_3d_worlds_are_refused_for_trajectories_with_the_reason(capsys):
@@ -170,8 +195,16 @@ def test_shipped_3d_worlds_are_refused_for_trajectories_with_the_reason(capsys):
 
 
 def test_ipopt_options_are_typed_as_ipopt_wants():
-    typed = check_options({"max_wall_time": 60, "tol": "1", "max_iter": "25", "mu_strategy": "adaptive", "acceptable_tol": 1e-6})
-    assert typed == {"max_wall_time": 60.0, "tol": 1.0, "max_iter": 25, "mu_strategy": "adaptive", "acceptable_tol": 1e-6}
+    typed = check_options(
+        {"max_wall_time": 60, "tol": "1", "max_iter": "25", "mu_strategy": "adaptive", "acceptable_tol": 1e-6}
+    )
+    assert typed == {
+        "max_wall_time": 60.0,
+        "tol": 1.0,
+        "max_iter": 25,
+        "mu_strategy": "adaptive",
+        "acceptable_tol": 1e-6,
+    }
     assert isinstance(typed["max_wall_time"], float) and isinstance(typed["max_iter"], int)
 
 
@@ -223,13 +256,18 @@ def test_library_refuses_a_bad_option_before_the_path_and_compile():
         (["plan", "--world", "simple2", "--method", "psm", "--init", "multi"], "PSM solves a single segment"),
         (["plan", "--world", "atlantis"], "unknown world 'atlantis'"),
         (["levels", "--world", "simple2", "--levels", "warp"], "unknown guess level 'warp'"),
-        (["plan", "--world", "simple2", "--plot", "out/figure.xyz"], "--plot out/figure.xyz: unknown figure format '.xyz'"),
+        (
+            ["plan", "--world", "simple2", "--plot", "out/figure.xyz"],
+            "--plot out/figure.xyz: unknown figure format '.xyz'",
+        ),
         (["plan"], "the following arguments are required: --world"),
         (["fly"], "invalid choice: 'fly'"),
     ],
 )
 def test_bad_command_line_is_one_line_and_exit_2(argv, message, capsys):
-    rc, out, err = run_cli(argv + (["--no-cache"] if argv[0] in ("solve", "plan", "levels") and len(argv) > 1 else []), capsys)
+    rc, out, err = run_cli(
+        argv + (["--no-cache"] if argv[0] in ("solve", "plan", "levels") and len(argv) > 1 else []), capsys
+    )
     assert rc == EXIT_USAGE and out == ""
     assert_one_line(err, "jaxtraj: error:", message)
 
@@ -327,7 +365,13 @@ def test_json_is_strict_on_an_obstacle_free_world(tmp_path, capsys):
 
 
 def test_strict_json_helpers(tmp_path):
-    value = {"a": math.inf, "b": [1.0, -math.inf, math.nan], "c": np.float64(2.5), "d": np.array([1, 2]), "e": (np.int64(3),)}
+    value = {
+        "a": math.inf,
+        "b": [1.0, -math.inf, math.nan],
+        "c": np.float64(2.5),
+        "d": np.array([1, 2]),
+        "e": (np.int64(3),),
+    }
     assert strict(value) == {"a": None, "b": [1.0, None, None], "c": 2.5, "d": [1, 2], "e": [3]}
     assert "Infinity" not in to_json(value) and "NaN" not in to_json(value)
     target = write_text(tmp_path / "sub" / "x.json", to_json(value))
@@ -349,7 +393,9 @@ def test_segment_clearance_is_exact(dim, rng):
     for _ in range(100):
         points = rng.uniform(0, 10, (rng.integers(2, 9), dim))
         centres = rng.uniform(0, 10, (rng.integers(1, 60), dim))
-        assert segment_clearance(points, centres, 0.3) == pytest.approx(_brute_segment_clearance(points, centres, 0.3), abs=1e-12)
+        assert segment_clearance(points, centres, 0.3) == pytest.approx(
+            _brute_segment_clearance(points, centres, 0.3), abs=1e-12
+        )
 
 
 def test_clearance_measures_need_no_all_pairs_arrays(rng):
@@ -370,7 +416,9 @@ def test_keep_out_excess_matches_the_sum_over_obstacles(rng):
     world = load_world("simple2")
     p = np.column_stack([rng.uniform(-2, 2, (400, 2)), np.ones(400)])
     d = np.linalg.norm(p[:, None, :2] - world.obstacle_centres[None], axis=2)
-    np.testing.assert_allclose(keep_out_excess(world, p), np.maximum(world.keep_out_radius - d, 0).sum(axis=1), atol=1e-15)
+    np.testing.assert_allclose(
+        keep_out_excess(world, p), np.maximum(world.keep_out_radius - d, 0).sum(axis=1), atol=1e-15
+    )
 
 
 # ---- sign of life, stop requests -------------------------------------------------------------
@@ -429,7 +477,9 @@ def test_a_stop_request_ends_ipopt_and_the_refinement():
     try:
         sol = solve(_free_time_double_integrator(), Mesh.single(8))
         assert sol.status == 5 and not sol.success and sol.iterations == 0  # IPOPT's User_Requested_Stop
-        result = refine(_free_time_double_integrator(), Mesh.single(8), "simple", method="psm", settings=RefinementSettings())
+        result = refine(
+            _free_time_double_integrator(), Mesh.single(8), "simple", method="psm", settings=RefinementSettings()
+        )
         assert result.stop_reason == "interrupted" and result.iterations == 1 and not result.success
     finally:
         _interrupt.clear()

@@ -3,10 +3,9 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import double_integrator
 
 from jaxtraj import OCP, Guess, Mesh, solve
-
-from helpers import double_integrator
 
 
 @pytest.mark.parametrize("mesh", [Mesh.single(5), Mesh.single(12), Mesh((4, 5, 6))], ids=["N5", "N12", "3seg"])
@@ -37,14 +36,16 @@ def test_free_final_time_double_integrator(mesh):
 
 
 def test_limited_memory_hessian_on_request():
-    sol = solve(double_integrator(tf_bounds=(1.0, 1.0)), Mesh.single(8), options={"hessian_approximation": "limited-memory"})
+    sol = solve(
+        double_integrator(tf_bounds=(1.0, 1.0)), Mesh.single(8), options={"hessian_approximation": "limited-memory"}
+    )
     assert sol.success and abs(sol.objective - 6.0) < 1e-6
 
 
 def test_state_bound_and_path_constraint_respected():
     # Bryson-Denham (l = 1/9) on one segment: the bound holds at the nodes, and the
     # cost approaches the analytic 4/(9 l) = 4 from below as the mesh refines.
-    l = 1.0 / 9.0
+    ell = 1.0 / 9.0
     prob = OCP(
         dynamics=lambda x, u, p: jnp.array([x[1], u[0]]),
         running_cost=lambda x, u, p: 0.5 * u[0] ** 2,
@@ -52,21 +53,25 @@ def test_state_bound_and_path_constraint_respected():
         n_controls=1,
         initial_state=[0.0, 1.0],
         final_state=[0.0, -1.0],
-        path_constraints=lambda x, u, p: jnp.array([l - x[0]]),
+        path_constraints=lambda x, u, p: jnp.array([ell - x[0]]),
         tf_bounds=(1.0, 1.0),
     )
     errors = []
     for n in (20, 40):
         sol = solve(prob, Mesh.single(n))
         assert sol.success
-        assert sol.states[:, 0].max() <= l + 1e-8
+        assert sol.states[:, 0].max() <= ell + 1e-8
         assert sol.metrics.path_violation < 1e-8
         errors.append(4.0 - sol.objective)
     assert 0 < errors[1] < errors[0] < 0.05
 
 
 def test_failure_is_reported_not_success():
-    sol = solve(double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)), Mesh.single(8), options={"max_iter": 2})
+    sol = solve(
+        double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)),
+        Mesh.single(8),
+        options={"max_iter": 2},
+    )
     assert not sol.success
     assert sol.status == -1 and "maximum number of iterations" in sol.message.lower()
     assert sol.iterations == 2
@@ -84,7 +89,9 @@ def test_guess_from_arrays_is_interpolated_onto_the_mesh():
     guess = Guess.from_arrays(t, np.column_stack([t / 2, np.full(5, 0.5)]), np.zeros((5, 1)))
     x, u = guess.sample(np.array([0.0, 0.25, 2.0]))
     np.testing.assert_allclose(x, [[0, 0.5], [0.125, 0.5], [1.0, 0.5]])
-    sol = solve(double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)), Mesh.single(8), guess)
+    sol = solve(
+        double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0)), Mesh.single(8), guess
+    )
     assert sol.success and sol.guess_label == "arrays"
 
 

@@ -33,14 +33,19 @@ def test_paper_grid_is_the_tables_grid():
 
 
 def test_a_cell_that_raises_is_a_row_that_says_so():
-    row, result = run_config(Config(world="simple2", init="single", level="simple+control", constraints=True, method="psm"))
+    row, result = run_config(
+        Config(world="simple2", init="single", level="simple+control", constraints=True, method="psm")
+    )
     assert result is None and row["status"].startswith("error: ValueError: the simple guess interpolates")
     assert math.isnan(row["criterion"]) and row["method"] == "PSM" and row["constr"] == "yes"
     assert set(COLUMNS) <= set(row)
 
 
 def test_a_run_row_carries_the_measures():
-    row, result = run_config(Config(world="random_columns", init="single", level="orientation", constraints=True, method="psm"), settings=RefinementSettings(max_iterations=1))
+    row, result = run_config(
+        Config(world="random_columns", init="single", level="orientation", constraints=True, method="psm"),
+        settings=RefinementSettings(max_iterations=1),
+    )
     assert row["status"] == "max_iterations" and not result.success  # one iteration cannot meet 1e-2 here
     assert row["iterations"] == 1 and row["points"] == "15" and row["segments"] == 1
     assert row["criterion"] == result.measures["criterion"] and row["abs_error"] == result.refinement.error.abs_max
@@ -49,7 +54,9 @@ def test_a_run_row_carries_the_measures():
 
 
 def test_tables_and_csv():
-    rows = [{"level": "position", "criterion": 17.2912, "abs_error": 0.00636, "total_s": float("nan"), "points": "15+15"}]
+    rows = [
+        {"level": "position", "criterion": 17.2912, "abs_error": 0.00636, "total_s": float("nan"), "points": "15+15"}
+    ]
     table = markdown_table(rows, ("level", "criterion", "abs_error", "total_s", "points"))
     assert table.splitlines()[2] == "| position | 17.3 | 6.36e-03 | – | 15+15 |"
     text = write_csv(rows, columns=("level", "criterion", "points"))

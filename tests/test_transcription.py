@@ -119,7 +119,12 @@ def reference_objective_and_constraints(nlp, z_hat):
     free = mesh.free_breaks and mesh.n_segments > 1
     order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if free else []
     g = jnp.concatenate(
-        [jnp.concatenate(defects).ravel(), path[nlp.node_rows], jnp.array(checks).reshape(-1), jnp.array(order).reshape(-1)]
+        [
+            jnp.concatenate(defects).ravel(),
+            path[nlp.node_rows],
+            jnp.array(checks).reshape(-1),
+            jnp.array(order).reshape(-1),
+        ]
     )
     return objective + prob.time_weight * breaks[-1], g
 
@@ -178,7 +183,10 @@ def test_boundary_values_are_fixed_bounds(problem):
     lo, hi = nlp.lower * nlp.z_scale, nlp.upper * nlp.z_scale
     nw = problem.n_states + problem.n_controls
     first, last = slice(0, nw), slice(7 * nw, 8 * nw)
-    for sl, x, u in ((first, problem.initial_state, problem.initial_control), (last, problem.final_state, problem.final_control)):
+    for sl, x, u in (
+        (first, problem.initial_state, problem.initial_control),
+        (last, problem.final_state, problem.final_control),
+    ):
         np.testing.assert_array_equal(lo[sl], np.concatenate([x, u]))
         np.testing.assert_array_equal(hi[sl], np.concatenate([x, u]))
     assert np.all(np.log2(nlp.z_scale) == np.round(np.log2(nlp.z_scale)))  # exact scaling

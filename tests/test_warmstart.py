@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from test_checks import planar_problem, straight_guess
 
 import jaxtraj as jt
 from jaxtraj.chebyshev import nodes as cgl
@@ -13,8 +14,6 @@ from jaxtraj.solver import build_nlp
 from jaxtraj.uav import uav_problem
 from jaxtraj.warmstart import carry_multipliers
 from jaxtraj.worlds import load_world
-
-from test_checks import planar_problem, straight_guess
 
 
 @pytest.fixture(scope="module")
@@ -121,9 +120,13 @@ def test_walls_psm_recovers_from_the_coarse_first_mesh(dual):
     through the middle of an obstacle (row excess above 0.05, of at most 0.097) and the old loop
     never recovered; with them the plan ends ok and collision-free, with or without the duals."""
     world = load_world("walls")
-    bare = plan_trajectory(world, method="psm", guess="position", settings=RefinementSettings(interval_checks=0, max_iterations=1))
+    bare = plan_trajectory(
+        world, method="psm", guess="position", settings=RefinementSettings(interval_checks=0, max_iterations=1)
+    )
     assert bare.refinement.history[0].path_excess > 0.05
-    result = plan_trajectory(world, method="psm", guess="position", settings=RefinementSettings(dual_warm_start=dual, time_limit_s=120))
+    result = plan_trajectory(
+        world, method="psm", guess="position", settings=RefinementSettings(dual_warm_start=dual, time_limit_s=120)
+    )
     assert result.refinement.history[0].check_rows > 0
     assert result.success, result.refinement.stop_reason
     assert result.refinement.iterations <= 10

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import KDTree
 
 from ..worlds import World
 from .grid import NEIGHBOURHOODS, GridMap, PlanningError
@@ -78,7 +78,7 @@ def segment_clearance(points: np.ndarray, centres: np.ndarray, radius: float) ->
     if len(centres) == 0:
         return float("inf")
     points = np.asarray(points, dtype=float)
-    tree = cKDTree(centres)
+    tree = KDTree(centres)
     ends, _ = tree.query(points)
     a, b = points[:-1], points[1:]
     half = 0.5 * np.linalg.norm(b - a, axis=1)

@@ -133,11 +133,11 @@ def _heap_pop(keys, vals, g_at_push, n):
     keys[0], vals[0], g_at_push[0] = keys[n], vals[n], g_at_push[n]
     i = 0
     while True:
-        l, r, m = 2 * i + 1, 2 * i + 2, i
-        if l < n and (keys[l] < keys[m] or (keys[l] == keys[m] and g_at_push[l] > g_at_push[m])):
-            m = l
-        if r < n and (keys[r] < keys[m] or (keys[r] == keys[m] and g_at_push[r] > g_at_push[m])):
-            m = r
+        left, right, m = 2 * i + 1, 2 * i + 2, i
+        if left < n and (keys[left] < keys[m] or (keys[left] == keys[m] and g_at_push[left] > g_at_push[m])):
+            m = left
+        if right < n and (keys[right] < keys[m] or (keys[right] == keys[m] and g_at_push[right] > g_at_push[m])):
+            m = right
         if m == i:
             break
         keys[m], keys[i] = keys[i], keys[m]
@@ -215,8 +215,9 @@ def search(blocked, strides, dim, start, goal, deltas, costs, required, n_requir
     n = 0
     g[start] = 0.0
     parent[start] = start
-    keys, vals, gpush, n = _heap_push(keys, vals, gpush, n, _heuristic(start, goal, strides, dim, heuristic_kind, ca, cb),
-                                      start, 0.0)  # fmt: skip
+    keys, vals, gpush, n = _heap_push(
+        keys, vals, gpush, n, _heuristic(start, goal, strides, dim, heuristic_kind, ca, cb), start, 0.0
+    )
     expansions = 0
     n_moves = deltas.shape[0]
     while n > 0:
@@ -234,8 +235,12 @@ def search(blocked, strides, dim, start, goal, deltas, costs, required, n_requir
                 best, best_g = -1, INF
                 for k in range(n_moves):
                     m = cell + deltas[k]
-                    if closed[m] and g[m] + costs[k] < best_g and _move_ok(
-                        blocked, cell, k, deltas, required, n_required, strides, dim, centres, radius2, ca, cb
+                    if (
+                        closed[m]
+                        and g[m] + costs[k] < best_g
+                        and _move_ok(
+                            blocked, cell, k, deltas, required, n_required, strides, dim, centres, radius2, ca, cb
+                        )
                     ):
                         best, best_g = m, g[m] + costs[k]
                 parent[cell] = best

@@ -70,7 +70,7 @@ class GridMap:
         object.__setattr__(self, "_strides", strides)
 
     @classmethod
-    def from_grid(cls, grid, neighbourhood: int = 0) -> "GridMap":
+    def from_grid(cls, grid, neighbourhood: int = 0) -> GridMap:
         """From a world's grid values (blocked iff == 1)."""
         return cls(np.asarray(grid) == 1, neighbourhood)
 

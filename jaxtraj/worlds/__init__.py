@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import KDTree
 
 __all__ = ["World", "WorldError", "available_worlds", "load_world", "world_from_dict"]
 
@@ -28,7 +28,7 @@ class WorldError(ValueError):
 
 
 def _data_dir():
-    return resources.files(__package__) / "data"
+    return resources.files(__name__) / "data"
 
 
 def available_worlds() -> list[str]:
@@ -93,7 +93,8 @@ class World:
         p = np.atleast_2d(np.asarray(points, dtype=float))[:, : self.dimension]
         if len(self.obstacle_centres) == 0:
             return np.full(len(p), np.inf), np.full(len(p), -1)
-        return cKDTree(self.obstacle_centres).query(p)
+        distance, index = KDTree(self.obstacle_centres).query(p)
+        return np.asarray(distance), np.asarray(index)
 
     def check_endpoints(self) -> None:
         """Raise :class:`WorldError` when the start or goal lies within the keep-out radius of an
@@ -102,7 +103,8 @@ class World:
         for label, point, d, k in zip(("start", "goal"), (self.start, self.goal), distance, nearest):
             if d < self.keep_out_radius:
                 raise WorldError(
-                    f"world {self.source or self.name}: {label} {np.round(point, 6).tolist()} lies within the keep-out radius "
+                    f"world {self.source or self.name}: {label} {np.round(point, 6).tolist()} "
+                    "lies within the keep-out radius "
                     f"{self.keep_out_radius:.3g} m of the obstacle at cell {self.obstacle_cells[k].tolist()} "
                     f"({d:.3g} m from its centre): no trajectory can start or end there"
                 )
@@ -232,7 +234,7 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
     goal = _numbers(_get(metric, "goal_m", where, "metric."), "metric.goal_m", where, 3)
     for key, point, cell in (("start_m", start, start_cell), ("goal_m", goal, goal_cell)):
         expected = cell * cell_size + origin
-        if dim == 2:
+        if altitude is not None:  # 2D: the flight altitude
             expected = np.append(expected, altitude)
         if not np.allclose(point, expected, rtol=0.0, atol=1e-6 * cell_size):
             raise WorldError(f"world {where}: metric.{key} {point.tolist()} is not the {key[:-2]} cell "
@@ -244,8 +246,12 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
                                 where, 2) for a in "xyz"])  # fmt: skip
     if np.any(bounds[:, 0] >= bounds[:, 1]):
         raise WorldError(f"world {where}: metric.position_bounds_m must be increasing pairs, got {bounds.tolist()}")
-    radius = _number(_get(metric, "obstacle_radius_m", where, "metric."), "metric.obstacle_radius_m", where, positive=True)
-    safe = _number(_get(metric, "uav_safe_radius_m", where, "metric."), "metric.uav_safe_radius_m", where, nonnegative=True)
+    radius = _number(
+        _get(metric, "obstacle_radius_m", where, "metric."), "metric.obstacle_radius_m", where, positive=True
+    )
+    safe = _number(
+        _get(metric, "uav_safe_radius_m", where, "metric."), "metric.uav_safe_radius_m", where, nonnegative=True
+    )
     keep_out = _number(_get(metric, "keep_out_radius_m", where, "metric."), "metric.keep_out_radius_m", where)
     if not np.isclose(keep_out, radius + safe):
         raise WorldError(f"world {where}: keep_out_radius_m {keep_out} != obstacle_radius_m + uav_safe_radius_m")
@@ -301,7 +307,9 @@ def load_world(name_or_path: str | Path) -> World:
     else:
         path = Path(text)
         if not path.suffix == ".json" or not path.is_file():
-            raise WorldError(f"unknown world {text!r}: not a built-in world ({', '.join(available_worlds())}) nor a JSON file")
+            raise WorldError(
+                f"unknown world {text!r}: not a built-in world ({', '.join(available_worlds())}) nor a JSON file"
+            )
         source, where = path, str(path)
     try:
         data = json.loads(source.read_bytes().decode("utf-8"))
