@@ -36,6 +36,7 @@ _EXPORTS = {
     "OptionError": "ipopt",
     "Mesh": "mesh",
     "OCP": "ocp",
+    "StopReason": "results",
     "PlanResult": "pipeline",
     "make_guess": "pipeline",
     "plan_trajectory": "pipeline",
@@ -69,6 +70,7 @@ __all__ = [
     "Refinement",
     "RefinementSettings",
     "Solution",
+    "StopReason",
     "World",
     "available_worlds",
     "constrain",
@@ -97,6 +99,7 @@ if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ load
     from .pipeline import PlanResult, make_guess, plan_trajectory
     from .quadrotor import CRAZYFLIE, Crazyflie
     from .refinement import IterationRecord, Refinement, RefinementSettings, refine
+    from .results import StopReason
     from .solution import Solution, dense_times
     from .solver import solve
     from .uav import uav_problem

@@ -350,6 +350,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
     from .pipeline import check_guess, make_guess
     from .planning import plan
     from .refinement import RefinementSettings
+    from .results import StopReason
     from .solver import solve
     from .transcription import check_size
     from .uav import uav_problem
@@ -374,10 +375,10 @@ def _solve(args, ready: Callable[[], None]) -> int:
     flyable = dense_check(solution).max_excess <= RefinementSettings().path_tolerance
     interrupted = _interrupt.requested()
     report["success"] = solution.success and flyable and not interrupted
-    report["stop_reason"] = ("interrupted" if interrupted else "converged" if report["success"]
-                             else "collision" if solution.success else "not_converged")  # fmt: skip
-    status = {"converged": "ok", "collision": "FAILED (collision between nodes)", "not_converged": "NOT CONVERGED",
-              "interrupted": "INTERRUPTED"}[report["stop_reason"]]  # fmt: skip
+    stop = (StopReason.INTERRUPTED if interrupted else StopReason.CONVERGED if report["success"]
+            else StopReason.COLLISION if solution.success else StopReason.NOT_CONVERGED)  # fmt: skip
+    report["stop_reason"] = stop
+    status = "ok" if stop.success else stop.message
     print(
         f"{world.name}: {status} ({solution.message}) J={solution.criterion:.6g} tf={solution.tf:.4g}s "
         f"iterations={solution.iterations} min clearance (dense)={report['min_clearance_dense']:.3g} m "

@@ -39,6 +39,7 @@ from .ocp import OCP
 from .planning import GridPath, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
 from .refinement import METHODS, IterationRecord, Refinement, RefinementSettings, refine
+from .results import StopReason
 from .solution import bound_excess, dense_times
 from .transcription import check_size
 from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
@@ -305,7 +306,7 @@ def plan_trajectory(
             monitor=monitor,
         )
         history += refinement.history
-        if refinement.success or refinement.stop_reason == "interrupted" or k == len(attempts) - 1:
+        if refinement.success or refinement.stop_reason is StopReason.INTERRUPTED or k == len(attempts) - 1:
             break
         retries.append({
             "guess": first_guess.label,

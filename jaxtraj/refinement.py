@@ -72,6 +72,7 @@ from .guess import Guess, resolve_guess
 from .ipopt import IpoptIterate
 from .mesh import Mesh
 from .ocp import OCP
+from .results import StopReason
 from .solution import Solution
 from .solver import solve
 
@@ -278,11 +279,11 @@ class Refinement:
         solution: the last solution; error: its :class:`~jaxtraj.error.ErrorReport`.
         history: one :class:`IterationRecord` per solve.
         check: the dense path-constraint check of the last solution.
-        stop_reason: ``"tolerance"`` (all three stop conditions met), ``"collision"`` (converged
-            within the error tolerance, but a path row is exceeded between the nodes and no
-            check row can fix it), ``"max_iterations"``, ``"time_limit"``, ``"max_points"``
-            (no segment can be refined further) or ``"interrupted"`` (a stop was requested:
-            Ctrl-C, :mod:`jaxtraj._interrupt`).
+        stop_reason: a :class:`~jaxtraj.results.StopReason`: ``TOLERANCE`` (all three stop
+            conditions met), ``COLLISION`` (converged within the error tolerance, but a path row
+            is exceeded between the nodes and no check row can fix it), ``MAX_ITERATIONS``,
+            ``TIME_LIMIT``, ``MAX_POINTS`` (no segment can be refined further) or
+            ``INTERRUPTED`` (a stop was requested: Ctrl-C, :mod:`jaxtraj._interrupt`).
         success: the last solve converged, the tolerance is met and the dense check passed.
     """
 
@@ -290,11 +291,11 @@ class Refinement:
     error: ErrorReport
     history: list[IterationRecord]
     check: DenseCheck
-    stop_reason: str
+    stop_reason: StopReason
 
     @property
     def success(self) -> bool:
-        return self.solution.success and self.stop_reason == "tolerance"
+        return self.solution.success and self.stop_reason is StopReason.TOLERANCE
 
     @property
     def iterations(self) -> int:
@@ -331,7 +332,7 @@ def refine(
     start = time.perf_counter()
     history: list[IterationRecord] = []
     required = RequiredRows.empty()
-    stop_reason = "max_iterations"
+    stop_reason = StopReason.MAX_ITERATIONS
     previous: Solution | None = None
     for it in range(settings.max_iterations):
         remaining = settings.time_limit_s - (time.perf_counter() - start)
@@ -369,18 +370,18 @@ def refine(
             progress(it, record)
         converged = solution.success and report.abs_max <= settings.tolerance
         if converged and clear:
-            stop_reason = "tolerance"
+            stop_reason = StopReason.TOLERANCE
             break
         if _interrupt.requested():
-            stop_reason = "interrupted"
+            stop_reason = StopReason.INTERRUPTED
             break
         grown = required.add(check.times, check.rows) if settings.check_points else required
         if converged and not _adds_rows(problem, mesh, solution, required, grown, settings):
-            stop_reason = "collision"  # no row left to add on this mesh
+            stop_reason = StopReason.COLLISION  # no row left to add on this mesh
             break
         required = grown
         if time.perf_counter() - start >= settings.time_limit_s:
-            stop_reason = "time_limit"
+            stop_reason = StopReason.TIME_LIMIT
             break
         if it == settings.max_iterations - 1:
             break
@@ -400,16 +401,16 @@ def refine(
         else:
             new_mesh = refine_psem(mesh, report, solution.break_times, settings)
         if new_mesh is None:
-            stop_reason = "max_points"
+            stop_reason = StopReason.MAX_POINTS
             break
         mesh, guess, previous = new_mesh, Guess.from_solution(solution), solution
     if (
-        stop_reason not in ("tolerance", "interrupted")
+        stop_reason not in (StopReason.TOLERANCE, StopReason.INTERRUPTED)
         and solution.success
         and report.abs_max <= settings.tolerance
         and not clear
     ):
-        stop_reason = "collision"
+        stop_reason = StopReason.COLLISION
     return Refinement(solution, report, history, check, stop_reason)
 
 

@@ -41,3 +41,14 @@ def test_a_positional_option_is_refused():
         Config("random_columns", "single", "simple", False, "psm")  # type: ignore[misc]
     with pytest.raises(TypeError):
         jt.plan_trajectory(jt.load_world("simple2"), "psm")  # type: ignore[misc]
+
+
+def test_stop_reasons_are_plain_strings_in_json_with_messages():
+    import json
+
+    from jaxtraj.output import to_json
+
+    assert json.loads(to_json({"stop_reason": jt.StopReason.TOLERANCE})) == {"stop_reason": "tolerance"}
+    assert jt.StopReason("max_points") is jt.StopReason.MAX_POINTS and f"{jt.StopReason.COLLISION}" == "collision"
+    assert {r for r in jt.StopReason if r.success} == {jt.StopReason.TOLERANCE, jt.StopReason.CONVERGED}
+    assert all(r.message for r in jt.StopReason)

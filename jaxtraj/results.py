@@ -1,0 +1,53 @@
+"""One vocabulary for how a run ended: :class:`StopReason` (as optimistix's ``RESULTS``).
+
+The refinement loop (:func:`jaxtraj.refine`), a plan (:func:`jaxtraj.plan_trajectory`) and the
+command line's ``solve`` all report a member; JSON and tables hold its value, a plain string.
+Only :attr:`StopReason.TOLERANCE` and :attr:`StopReason.CONVERGED` are successes.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+__all__ = ["StopReason"]
+
+
+class StopReason(StrEnum):
+    """How a run ended; the value is what JSON and tables show, :attr:`message` says it in words."""
+
+    #: refinement: the last solve converged, eps_a,max is within tolerance, the dense check passed
+    TOLERANCE = "tolerance"
+    #: fixed-mesh solve: IPOPT converged and the dense check passed
+    CONVERGED = "converged"
+    #: converged, but a path row is exceeded between the nodes (no check row can fix it)
+    COLLISION = "collision"
+    #: fixed-mesh solve: IPOPT did not converge
+    NOT_CONVERGED = "not_converged"
+    #: refinement: the iteration limit was reached first
+    MAX_ITERATIONS = "max_iterations"
+    #: refinement: the wall-clock budget ran out
+    TIME_LIMIT = "time_limit"
+    #: refinement: no segment above tolerance can be refined further
+    MAX_POINTS = "max_points"
+    #: a stop was requested (Ctrl-C, :mod:`jaxtraj._interrupt`)
+    INTERRUPTED = "interrupted"
+
+    @property
+    def success(self) -> bool:
+        return self in (StopReason.TOLERANCE, StopReason.CONVERGED)
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    StopReason.TOLERANCE: "converged: error within tolerance, collision-free between the nodes",
+    StopReason.CONVERGED: "converged, collision-free between the nodes",
+    StopReason.COLLISION: "FAILED (collision between nodes)",
+    StopReason.NOT_CONVERGED: "NOT CONVERGED",
+    StopReason.MAX_ITERATIONS: "FAILED (iteration limit reached)",
+    StopReason.TIME_LIMIT: "FAILED (time limit reached)",
+    StopReason.MAX_POINTS: "FAILED (no segment can be refined further)",
+    StopReason.INTERRUPTED: "INTERRUPTED",
+}
