@@ -80,8 +80,7 @@ class CheckPoints:
 
     def times(self, break_times: np.ndarray) -> np.ndarray:
         """Times (s) of the check points, shape ``(C,)``, for break times ``(S + 1,)``."""
-        t0, t1 = break_times[self.segment], break_times[self.segment + 1]
-        return t0 + (self.tau + 1.0) * 0.5 * (t1 - t0)
+        return Mesh.time_of(self.segment, self.tau, break_times)
 
     def merge(self, other: CheckPoints) -> CheckPoints:
         """These check points and ``other``'s, duplicates (same segment, ``tau`` and row) once."""

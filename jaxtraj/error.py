@@ -114,8 +114,7 @@ def discretisation_error(solution: Solution, n_simpson: int = SIMPSON_INTERVALS)
     nx = problem.n_states
     interp, deriv, seg, interval, tau, weight = _sampling(mesh, n_simpson)
     w = np.concatenate([solution.states, solution.controls], axis=1)
-    t0, t1 = solution.break_times[seg], solution.break_times[seg + 1]
-    h = t1 - t0
+    h = np.diff(solution.break_times)[seg]
     samples = interp @ w
     dx = (deriv @ solution.states) * (2.0 / h)[:, None]
     f = node_values(node_model(problem), samples, problem.params)[0]
@@ -138,7 +137,7 @@ def discretisation_error(solution: Solution, n_simpson: int = SIMPSON_INTERVALS)
         deflection.append(np.diff(r))
         interval_times.append(np.column_stack([times[:-1], times[1:]]))
         start += n - 1
+    sample_times = mesh.time_of(seg, tau, solution.break_times)
     return ErrorReport(
-        absolute, relative, deflection, interval_times, t0 + (tau + 1.0) * 0.5 * h, samples[:, :nx], samples[:, nx:],
-        sample_weights,
-    )  # fmt: skip
+        absolute, relative, deflection, interval_times, sample_times, samples[:, :nx], samples[:, nx:], sample_weights
+    )

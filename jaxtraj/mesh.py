@@ -113,11 +113,32 @@ class Mesh:
         t0, t1 = break_times[seg], break_times[seg + 1]
         return seg, np.clip(2.0 * (t - t0) / (t1 - t0) - 1.0, -1.0, 1.0)
 
+    @staticmethod
+    def time_of(segment, tau, break_times: np.ndarray) -> np.ndarray:
+        """Times (s) of local coordinates ``tau`` in [-1, 1] of segments ``segment`` (arrays of one
+        shape), for break times ``(S + 1,)``: the map that :meth:`locate` inverts."""
+        break_times = np.asarray(break_times, dtype=float)
+        segment = np.asarray(segment)
+        t0, t1 = break_times[segment], break_times[segment + 1]
+        return t0 + (np.asarray(tau, dtype=float) + 1.0) * 0.5 * (t1 - t0)
+
+    @property
+    def point_segment(self) -> np.ndarray:
+        """Segment of each collocation point, shape ``(n_points,)`` (junction nodes once per segment)."""
+        return np.repeat(np.arange(self.n_segments), self.points)
+
+    @property
+    def point_node(self) -> np.ndarray:
+        """Node of each collocation point, shape ``(n_points,)``."""
+        return np.concatenate([off + np.arange(n) for off, n in zip(self.offsets, self.points, strict=True)])
+
+    @property
+    def point_tau(self) -> np.ndarray:
+        """Local coordinate of each collocation point, shape ``(n_points,)``."""
+        return np.concatenate([chebyshev.nodes(n) for n in self.points])
+
     def node_times(self, break_times: np.ndarray) -> np.ndarray:
         """Times of the distinct nodes, shape ``(n_nodes,)``, for break times of shape ``(S + 1,)``."""
-        break_times = np.asarray(break_times, dtype=float)
         times = np.empty(self.n_nodes)
-        for k, (n, off) in enumerate(zip(self.points, self.offsets)):
-            t0, t1 = break_times[k], break_times[k + 1]
-            times[off : off + n] = t0 + (chebyshev.nodes(n) + 1.0) * 0.5 * (t1 - t0)
+        times[self.point_node] = self.time_of(self.point_segment, self.point_tau, break_times)
         return times

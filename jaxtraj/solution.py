@@ -56,12 +56,11 @@ def bound_excess(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np
 def dense_times(mesh: Mesh, break_times: np.ndarray, per_interval: int = DENSE_PER_INTERVAL) -> np.ndarray:
     """Times with ``per_interval`` points in every interval between consecutive nodes, sorted."""
     chunks = []
+    frac = np.linspace(0.0, 1.0, per_interval, endpoint=False)
     for k, n in enumerate(mesh.points):
         tau = chebyshev.nodes(n)
-        frac = np.linspace(0.0, 1.0, per_interval, endpoint=False)
         sub = (tau[:-1, None] + frac[None, :] * np.diff(tau)[:, None]).ravel()
-        t0, t1 = break_times[k], break_times[k + 1]
-        chunks.append(t0 + (sub + 1.0) * 0.5 * (t1 - t0))
+        chunks.append(Mesh.time_of(np.full(sub.size, k), sub, break_times))
     chunks.append([break_times[-1]])
     return np.concatenate(chunks)
 

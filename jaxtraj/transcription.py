@@ -306,8 +306,7 @@ def transcribe(
     offsets = mesh.offsets
 
     # ---- collocation points ---------------------------------------------------------------
-    point_segment = np.concatenate([np.full(n, k) for k, n in enumerate(mesh.points)])
-    point_node = np.concatenate([off + np.arange(n) for off, n in zip(offsets, mesh.points)])
+    point_segment, point_node = mesh.point_segment, mesh.point_node
     quad_weight = np.concatenate([chebyshev.clenshaw_curtis_weights(n) for n in mesh.points])
     blocks = [chebyshev.differentiation_matrix(n) for n in mesh.points]
     diff = sp.lil_matrix((n_points, n_nodes))

@@ -35,8 +35,7 @@ __all__ = ["carry_multipliers"]
 
 def _point_layout(mesh: Mesh, break_times: np.ndarray):
     """Per collocation point: segment ``(P,)``, node ``(P,)``, time ``(P,)`` and weight ``h w / 2`` ``(P,)``."""
-    seg = np.concatenate([np.full(n, k) for k, n in enumerate(mesh.points)])
-    node = np.concatenate([off + np.arange(n) for off, n in zip(mesh.offsets, mesh.points)])
+    seg, node = mesh.point_segment, mesh.point_node
     half_h = 0.5 * np.diff(break_times)
     weight = np.concatenate([half_h[k] * chebyshev.clenshaw_curtis_weights(n) for k, n in enumerate(mesh.points)])
     return seg, node, mesh.node_times(break_times)[node], weight
@@ -88,7 +87,7 @@ def carry_multipliers(
     lam, zl, zu = (np.asarray(v, float) for v in previous.multipliers)
     o_seg, o_node, o_t, o_w = _point_layout(old_mesh, old_breaks)
     n_seg, n_node, n_t, n_w = _point_layout(nlp.mesh, break_times)
-    n_tau = np.concatenate([chebyshev.nodes(n) for n in nlp.mesh.points])
+    n_tau = nlp.mesh.point_tau
 
     def by_points(old_values, old_weight, new_weight):
         density = old_values / old_weight[:, None]

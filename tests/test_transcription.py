@@ -190,3 +190,15 @@ def test_boundary_values_are_fixed_bounds(problem):
         np.testing.assert_array_equal(lo[sl], np.concatenate([x, u]))
         np.testing.assert_array_equal(hi[sl], np.concatenate([x, u]))
     assert np.all(np.log2(nlp.z_scale) == np.round(np.log2(nlp.z_scale)))  # exact scaling
+
+
+def test_mesh_point_layout_and_time_map():
+    mesh = Mesh((4, 3, 5), (0.5, 0.2, 0.3))
+    assert mesh.point_node.tolist() == [0, 1, 2, 3, 3, 4, 5, 5, 6, 7, 8, 9]
+    assert mesh.point_segment.tolist() == [0] * 4 + [1] * 3 + [2] * 5
+    breaks = mesh.break_fractions() * 2.0
+    times = mesh.node_times(breaks)
+    np.testing.assert_allclose(times[[0, 3, 5, 9]], [0.0, 1.0, 1.4, 2.0])  # segment ends
+    np.testing.assert_allclose(times[1], 0.5 * (1 - np.cos(np.pi / 3)))  # tau = -cos(pi/3) in [0, 1]
+    seg, tau = mesh.locate(times, breaks)
+    np.testing.assert_allclose(Mesh.time_of(seg, tau, breaks), times, atol=1e-15)  # locate inverts time_of
