@@ -15,6 +15,8 @@ random points (:func:`block_patterns`) and only the structural nonzeros are hand
 
 from __future__ import annotations
 
+import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -25,8 +27,8 @@ import numpy as np
 
 from .ocp import OCP
 
-__all__ = ["CHUNK", "NodeModel", "node_model", "BlockPatterns", "block_patterns", "node_values", "node_first",
-           "node_second", "compilation_count"]  # fmt: skip
+__all__ = ["CHUNK", "NodeModel", "node_model", "BlockPatterns", "block_patterns", "cached_block_patterns",
+           "node_values", "node_first", "node_second", "compilation_count"]  # fmt: skip
 
 #: nodes per kernel call; a mesh of M nodes costs ceil(M / CHUNK) calls
 CHUNK = 32
@@ -188,3 +190,17 @@ def block_patterns(problem: OCP, n_probes: int = 3, seed: int = 0) -> BlockPatte
     return BlockPatterns(
         dyn_rows, dyn_cols, path_rows, path_cols, hess_rows, hess_cols, time_cols, path_hess_rows, path_hess_cols
     )
+
+
+# Block patterns depend only on the problem's functions; detecting them compiles and runs the
+# node kernels at random points, so keep them per problem (saves time only, never changes a result).
+_PATTERNS: weakref.WeakKeyDictionary[OCP, BlockPatterns] = weakref.WeakKeyDictionary()
+
+
+def cached_block_patterns(problem: OCP) -> tuple[BlockPatterns, float]:
+    """The problem's block patterns and the seconds spent detecting them now (0 when cached)."""
+    if problem in _PATTERNS:
+        return _PATTERNS[problem], 0.0
+    start = time.perf_counter()
+    _PATTERNS[problem] = block_patterns(problem)
+    return _PATTERNS[problem], time.perf_counter() - start

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
@@ -13,7 +12,7 @@ import numpy as np
 from .checks import CheckPoints
 from .guess import Guess, resolve_guess
 from .ipopt import IpoptIterate, check_options, run_ipopt
-from .kernels import BlockPatterns, block_patterns
+from .kernels import cached_block_patterns
 from .mesh import Mesh
 from .ocp import OCP
 from .solution import Solution, Timings, compute_metrics, dense_times
@@ -21,19 +20,6 @@ from .transcription import NLP, check_size, transcribe
 from .warmstart import carry_multipliers
 
 __all__ = ["solve", "build_nlp", "initial_point"]
-
-# Block patterns depend only on the problem's functions; detecting them compiles and runs the
-# node kernels at random points, so keep them per problem (saves time only, never changes a result).
-_PATTERNS: weakref.WeakKeyDictionary[OCP, BlockPatterns] = weakref.WeakKeyDictionary()
-
-
-def _patterns(problem: OCP) -> tuple[BlockPatterns, float]:
-    """The problem's block patterns and the seconds spent detecting them now (0 when cached)."""
-    if problem in _PATTERNS:
-        return _PATTERNS[problem], 0.0
-    start = time.perf_counter()
-    _PATTERNS[problem] = block_patterns(problem)
-    return _PATTERNS[problem], time.perf_counter() - start
 
 
 def build_nlp(
@@ -47,7 +33,12 @@ def build_nlp(
     """Transcribe ``problem`` on ``mesh`` (block patterns cached per problem); ``node_rows`` and
     ``checks`` select the path rows (see :func:`~jaxtraj.transcription.transcribe`)."""
     return transcribe(
-        problem, mesh, time_scale=time_scale, patterns=_patterns(problem)[0], node_rows=node_rows, checks=checks
+        problem,
+        mesh,
+        time_scale=time_scale,
+        patterns=cached_block_patterns(problem)[0],
+        node_rows=node_rows,
+        checks=checks,
     )
 
 
@@ -105,7 +96,7 @@ def solve(
     check_size(problem, mesh, node_rows=node_rows, check_rows=0 if checks is None else len(checks))
     guess = resolve_guess(problem, guess)
     # first use of a problem: pattern detection compiles the node kernels
-    patterns, compile_s = _patterns(problem)
+    patterns, compile_s = cached_block_patterns(problem)
     nlp = transcribe(problem, mesh, time_scale=guess.tf, patterns=patterns, node_rows=node_rows, checks=checks)
     z0 = initial_point(nlp, guess)
     exact_hessian = (options or {}).get("hessian_approximation", "exact") == "exact"
