@@ -47,6 +47,7 @@ from .quadrotor import CRAZYFLIE, Crazyflie
 
 __all__ = [
     "LEVELS",
+    "spline_compilation_count",
     "SPLINE_CHUNK",
     "SPLINE_KNOTS",
     "waypoint_times",
@@ -182,6 +183,12 @@ SPLINE_KNOTS = 64
 def _spline_chunk(knots, coefficients, n_knots, times, mass, g, inertia):
     position = partial(_piecewise_cubic, knots, coefficients, n_knots=n_knots)
     return jax.vmap(lambda t: _flat_at(position, t, mass, g, inertia))(times)
+
+
+def spline_compilation_count() -> int:
+    """Compiled variants of the guess spline kernel so far (for the no-recompilation rule: one
+    per process, whatever the path's number of knots)."""
+    return _spline_chunk._cache_size()  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def spline_outputs(

@@ -57,6 +57,7 @@ from .quadrotor import CRAZYFLIE, Crazyflie
 from .worlds import World
 
 __all__ = [
+    "running_cost",
     "uav_problem",
     "clearance",
     "keep_out_excess",
@@ -71,7 +72,9 @@ DEFAULT_TIME_WEIGHT = 0.05
 CLEARANCE_TOLERANCE = 1e-3
 
 
-def _running_cost(x, u, p):
+def running_cost(x, u, p):
+    """The paper's integrand ``L(x, u)`` (module docstring) for states ``(13,)``, controls ``(4,)`` and
+    the problem's ``params``."""
     q = x[6:10]
     dx = jnp.concatenate([x[0:6], x[10:13]]) - p["target_state"]
     du = u - p["target_control"]
@@ -151,7 +154,7 @@ def uav_problem(
         path_upper = None
     return OCP(
         dynamics=quadrotor.dynamics,
-        running_cost=_running_cost,
+        running_cost=running_cost,
         n_states=quadrotor.N_STATES,
         n_controls=quadrotor.N_CONTROLS,
         params=params,

@@ -116,17 +116,17 @@ def test_compiled_spline_outputs_equal_the_op_by_op_ones_for_any_number_of_times
 
 
 def test_a_new_path_compiles_no_new_spline_kernel():
-    from jaxtraj.levels import _spline_chunk
+    from jaxtraj.levels import spline_compilation_count
 
     start, goal = np.array([0.0, 0.0, 1.0]), np.array([3.0, 2.0, 1.0])
     spline_outputs(*position_spline(np.array([[0.0, 0.0], [3.0, 2.0]]), start, goal, 2.0), np.linspace(0, 1.5, 7))
-    compiled = _spline_chunk._cache_size()
+    compiled = spline_compilation_count()
     for k in (3, 5, 9, 17):  # paths of other lengths: the same kernel
         waypoints = np.column_stack([np.linspace(0, 3, k), np.linspace(0, 2, k) ** 1.5 / 2**0.5])
         knots, coefficients = position_spline(waypoints, start, goal, 2.0)
         out = spline_outputs(knots, coefficients, knots)
         np.testing.assert_allclose(out["position"][:, :2], waypoints, atol=1e-13)
-    assert _spline_chunk._cache_size() == compiled
+    assert spline_compilation_count() == compiled
 
 
 def test_spline_interpolates_the_waypoints_and_2d_paths_climb_linearly():

@@ -37,11 +37,11 @@ from jaxtraj.planning import segment_clearance
 from jaxtraj.refinement import RefinementSettings, refine
 from jaxtraj.transcription import MAX_NLP_BYTES, nlp_bytes
 from jaxtraj.uav import DEFAULT_TIME_WEIGHT, keep_out_excess, uav_problem
-from jaxtraj.worlds import WorldError, _data_dir, world_from_dict
+from jaxtraj.worlds import WorldError, data_dir, world_from_dict
 
 
 def shipped(name="simple2"):
-    return json.loads((_data_dir() / f"{name}.json").read_text())
+    return json.loads((data_dir() / f"{name}.json").read_text())
 
 
 def run_cli(argv, capsys):

@@ -8,7 +8,7 @@ import pytest
 from jaxtraj import Mesh, chebyshev, load_world, path_guess, solve, uav_problem
 from jaxtraj import quadrotor as qd
 from jaxtraj.solution import dense_times
-from jaxtraj.uav import _running_cost, clearance, quaternion_norm_error
+from jaxtraj.uav import clearance, quaternion_norm_error, running_cost
 
 
 def stored_path_guess(world):
@@ -29,7 +29,7 @@ def test_attitude_term_is_the_papers_and_smooth(simple2):
     p = uav_problem(simple2).params
     hover_u = jnp.asarray(qd.hover_control())
     x = jnp.asarray(qd.hover_state(simple2.goal))
-    assert float(_running_cost(x, hover_u, p)) == 0.0
+    assert float(running_cost(x, hover_u, p)) == 0.0
     rng = np.random.default_rng(1)
     for _ in range(5):
         q = rng.standard_normal(4)
@@ -37,11 +37,11 @@ def test_attitude_term_is_the_papers_and_smooth(simple2):
         q /= np.linalg.norm(q)
         xq = x.at[6:10].set(q)
         paper = 100 * abs(1 - q @ np.array([1.0, 0, 0, 0]))
-        np.testing.assert_allclose(float(_running_cost(xq, hover_u, p)), paper, rtol=1e-12)
+        np.testing.assert_allclose(float(running_cost(xq, hover_u, p)), paper, rtol=1e-12)
         # invariant to the scale of q: |q| growth cannot lower the criterion
-        np.testing.assert_allclose(float(_running_cost(x.at[6:10].set(3 * q), hover_u, p)), paper, rtol=1e-12)
+        np.testing.assert_allclose(float(running_cost(x.at[6:10].set(3 * q), hover_u, p)), paper, rtol=1e-12)
     # differentiable at q_f (the paper's |.| is not): gradient exists and vanishes there
-    grad = jax.grad(_running_cost)(x, hover_u, p)
+    grad = jax.grad(running_cost)(x, hover_u, p)
     assert np.all(np.isfinite(grad)) and np.abs(grad).max() == 0.0
 
 

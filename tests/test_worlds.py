@@ -10,9 +10,9 @@ ALL = ["columns", "forest", "orchard", "random_columns", "random_spheres", "simp
 
 
 def raw(name):
-    from jaxtraj.worlds import _data_dir
+    from jaxtraj.worlds import data_dir
 
-    return json.loads((_data_dir() / f"{name}.json").read_text())
+    return json.loads((data_dir() / f"{name}.json").read_text())
 
 
 def test_all_paper_worlds_are_shipped():

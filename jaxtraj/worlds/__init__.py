@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import KDTree
 
-__all__ = ["World", "WorldError", "available_worlds", "load_world", "world_from_dict"]
+__all__ = ["World", "WorldError", "available_worlds", "data_dir", "load_world", "world_from_dict"]
 
 
 #: the grid's values: free, blocked, start marker (free), goal marker (free)
@@ -27,13 +27,14 @@ class WorldError(ValueError):
     """A world file is unknown or malformed."""
 
 
-def _data_dir():
+def data_dir():
+    """The directory of the built-in world files (``<name>.json``), a :mod:`importlib.resources` path."""
     return resources.files(__name__) / "data"
 
 
 def available_worlds() -> list[str]:
     """Names of the built-in worlds, sorted."""
-    return sorted(p.name[:-5] for p in _data_dir().iterdir() if p.name.endswith(".json"))
+    return sorted(p.name[:-5] for p in data_dir().iterdir() if p.name.endswith(".json"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -302,7 +303,7 @@ def load_world(name_or_path: str | Path) -> World:
     """
     text = str(name_or_path)
     if text in available_worlds():
-        source = _data_dir() / f"{text}.json"
+        source = data_dir() / f"{text}.json"
         where = text
     else:
         path = Path(text)
