@@ -27,6 +27,7 @@ _EXPORTS = {
     "CheckPoints": "checks",
     "dense_check": "checks",
     "Guess": "guess",
+    "GuessSpec": "guess_spec",
     "constrain": "guess",
     "simple_guess": "guess",
     "path_guess": "levels",
@@ -38,7 +39,7 @@ _EXPORTS = {
     "OCP": "ocp",
     "StopReason": "results",
     "PlanResult": "pipeline",
-    "make_guess": "pipeline",
+    "make_guess": "levels",
     "plan_trajectory": "pipeline",
     "CRAZYFLIE": "quadrotor",
     "Crazyflie": "quadrotor",
@@ -61,6 +62,7 @@ __all__ = [
     "Crazyflie",
     "ErrorReport",
     "Guess",
+    "GuessSpec",
     "IpoptIterate",
     "IterationRecord",
     "Mesh",
@@ -92,11 +94,12 @@ if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ load
     from .checks import CheckPoints, dense_check
     from .error import ErrorReport, discretisation_error
     from .guess import Guess, constrain, simple_guess
+    from .guess_spec import GuessSpec
     from .ipopt import IpoptIterate, OptionError
-    from .levels import path_guess
+    from .levels import make_guess, path_guess
     from .mesh import Mesh
     from .ocp import OCP
-    from .pipeline import PlanResult, make_guess, plan_trajectory
+    from .pipeline import PlanResult, plan_trajectory
     from .quadrotor import CRAZYFLIE, Crazyflie
     from .refinement import IterationRecord, Refinement, RefinementSettings, refine
     from .results import StopReason

@@ -29,6 +29,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .guess_spec import LEVELS, GuessSpec  # light: no JAX, so bad specs are answered at once
+
 __all__ = [
     "main",
     "run",
@@ -107,7 +109,6 @@ def _integer(minimum: int) -> Callable[[str], int]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    guess_levels = ("simple", "position", "velocity", "orientation", "angular_rate")  # jaxtraj.pipeline.GUESS_LEVELS
     common = _Parser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     world_help = "built-in world name (jaxtraj worlds) or path to a world JSON file"
@@ -128,7 +129,7 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="path, guess and mesh refinement: the full pipeline", parents=[common])
     pl.add_argument("--world", required=True, help=world_help)
     pl.add_argument("--method", default="psem", choices=("psm", "psem"))
-    pl.add_argument("--guess", default="position", choices=guess_levels, help="initial guess level")
+    pl.add_argument("--guess", default="position", choices=LEVELS, help="initial guess level")
     pl.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
     pl.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     pl.add_argument("--init", default="single", choices=("single", "multi"), help="one segment, or one per path leg")
@@ -217,7 +218,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--world", required=True, help=world_help)
     solve.add_argument("--points", type=_integer(3), default=30, help="CGL points per segment (default 30)")
     solve.add_argument("--segments", type=_integer(1), default=1, help="number of equal segments (1 = PSM, default)")
-    solve.add_argument("--guess", default="simple", choices=guess_levels, help="initial guess level")
+    solve.add_argument("--guess", default="simple", choices=LEVELS, help="initial guess level")
     solve.add_argument("--control", action="store_true", help="guess thrust and torque too (orientation and up)")
     solve.add_argument("--raw", action="store_true", help="do not clip the guess into the bounds and boundary values")
     solve.add_argument("--hessian", default="exact", choices=("exact", "limited-memory"))
@@ -346,8 +347,8 @@ def _solve(args, ready: Callable[[], None]) -> int:
     from . import _interrupt
     from .checks import dense_check
     from .ipopt import check_options
+    from .levels import make_guess
     from .mesh import Mesh
-    from .pipeline import check_guess, make_guess
     from .planning import plan
     from .refinement import RefinementSettings
     from .results import StopReason
@@ -355,7 +356,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
     from .transcription import check_size
     from .uav import uav_problem
 
-    check_guess(args.guess, args.control)
+    GuessSpec(args.guess, args.control)  # checks the pair
     options: dict[str, Any] = {"hessian_approximation": args.hessian, **dict(args.ipopt)}
     if args.max_iter is not None:
         options["max_iter"] = args.max_iter
@@ -487,10 +488,10 @@ def _levels(args, ready: Callable[[], None]) -> int:
     _check_outputs(args)
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
     from .refinement import RefinementSettings
-    from .study import Config, markdown_table, parse_level, run_grid, write_csv
+    from .study import Config, markdown_table, run_grid, write_csv
 
     for spec in args.levels:
-        parse_level(spec)  # bad specs fail before anything runs
+        GuessSpec.parse(spec)  # bad specs fail before anything runs
     settings = RefinementSettings(time_limit_s=args.time_limit)
     configs = [
         Config(world=args.world, init=args.init, level=spec, constraints=not args.raw, method=m)

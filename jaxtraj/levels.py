@@ -42,11 +42,12 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from . import quadrotor
-from .guess import Guess
+from .guess import Guess, constrain, simple_guess
+from .guess_spec import PATH_LEVELS, GuessSpec
+from .ocp import OCP
 from .quadrotor import CRAZYFLIE, Crazyflie
 
 __all__ = [
-    "LEVELS",
     "spline_compilation_count",
     "SPLINE_CHUNK",
     "SPLINE_KNOTS",
@@ -54,11 +55,10 @@ __all__ = [
     "position_spline",
     "flat_outputs",
     "spline_outputs",
-    "check_level",
     "path_guess",
+    "make_guess",
 ]
 
-LEVELS = ("position", "velocity", "orientation", "angular_rate")
 
 PositionFunction = Callable[[jax.Array], jax.Array]
 
@@ -214,15 +214,6 @@ def spline_outputs(
     return {name: np.concatenate([np.asarray(c[name]) for c in chunks])[: times.size] for name in chunks[0]}
 
 
-def check_level(level: str, control: bool = False) -> None:
-    """Raise ``ValueError`` unless ``level`` is one of :data:`LEVELS` and, with ``control``,
-    at least ``orientation`` (the control guess needs the attitude)."""
-    if level not in LEVELS:
-        raise ValueError(f"unknown path guess level {level!r}; use one of {LEVELS}")
-    if control and LEVELS.index(level) < LEVELS.index("orientation"):
-        raise ValueError(f"a control guess needs the attitude: level 'orientation' or higher, not {level!r}")
-
-
 def path_guess(
     waypoints: np.ndarray,
     start: np.ndarray,
@@ -232,7 +223,8 @@ def path_guess(
     control: bool = False,
     model: Crazyflie = CRAZYFLIE,
 ) -> Guess:
-    """The guess of ``level`` (one of :data:`LEVELS`) from a path (see the module docstring).
+    """The guess of ``level`` (one of :data:`~jaxtraj.guess_spec.PATH_LEVELS`) from a path (see
+    the module docstring).
 
     Args:
         waypoints: path in metres, ``(K, 2)`` (flown at altitude) or ``(K, 3)``; the first
@@ -246,8 +238,9 @@ def path_guess(
         A raw :class:`~jaxtraj.guess.Guess` on ``[0, t_f]``, ``t_f`` the time parameterisation's;
         :func:`jaxtraj.guess.constrain` clips it into an OCP's bounds and boundary values.
     """
-    check_level(level, control)
-    depth = LEVELS.index(level)
+    depth = GuessSpec(level, control).depth
+    if depth < 0:
+        raise ValueError(f"path_guess builds the path levels {PATH_LEVELS}, not {level!r}")
     knots, coefficients = position_spline(waypoints, start, goal, model.velocity_max)
     tf = float(knots[-1])
     hover_x, hover_u = quadrotor.hover_state(np.zeros(3)), quadrotor.hover_control(model)
@@ -264,11 +257,11 @@ def path_guess(
         out = outputs(t)
         x = np.tile(hover_x, (len(out["position"]), 1))
         x[:, 0:3] = out["position"]
-        if depth >= LEVELS.index("velocity"):
+        if depth >= PATH_LEVELS.index("velocity"):
             x[:, 3:6] = out["velocity"]
-        if depth >= LEVELS.index("orientation"):
+        if depth >= PATH_LEVELS.index("orientation"):
             x[:, 6:10] = out["quaternion"]
-        if depth >= LEVELS.index("angular_rate"):
+        if depth >= PATH_LEVELS.index("angular_rate"):
             x[:, 10:13] = out["rate"]
         return x
 
@@ -279,3 +272,28 @@ def path_guess(
         return np.column_stack([out["thrust"], out["torque"]])
 
     return Guess(tf, state, control_fn, label=level + ("+control" if control else ""))
+
+
+def make_guess(
+    level: str,
+    world,
+    path,
+    problem: OCP,
+    *,
+    model: Crazyflie = CRAZYFLIE,
+    control: bool = False,
+    constraints: bool = True,
+) -> Guess:
+    """The initial guess of ``level`` (one of :data:`~jaxtraj.guess_spec.LEVELS`) for ``world``
+    (a :class:`~jaxtraj.worlds.World`) from ``path`` (a :class:`~jaxtraj.planning.GridPath`).
+
+    ``control`` adds the thrust and torque guess (levels from ``orientation`` up);
+    ``constraints`` clips the guess into the bounds and sets its ends to the boundary values
+    (:func:`jaxtraj.guess.constrain`; a no-op on the simple guess, which satisfies both already).
+    """
+    GuessSpec(level, control)  # checks the pair
+    if level == "simple":
+        guess = simple_guess(problem)
+    else:
+        guess = path_guess(path.waypoints_m, world.start, world.goal, level=level, control=control, model=model)
+    return constrain(guess, problem) if constraints else guess

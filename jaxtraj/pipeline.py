@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from .guess import Guess, constrain, simple_guess
+from .guess_spec import GuessSpec
 from .ipopt import IpoptIterate, check_options
-from .levels import LEVELS, check_level, path_guess, waypoint_times
+from .levels import make_guess, waypoint_times
 from .mesh import MIN_POINTS, Mesh
 from .ocp import OCP
 from .planning import GridPath, plan
@@ -46,19 +46,14 @@ from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
 from .worlds import World
 
 __all__ = [
-    "GUESS_LEVELS",
     "INITS",
     "PlanResult",
     "check_plan",
-    "parse_guess",
     "plan_trajectory",
     "initial_mesh",
-    "check_guess",
-    "make_guess",
     "table_measures",
 ]
 
-GUESS_LEVELS = ("simple",) + LEVELS
 INITS = ("single", "multi")
 #: samples per node interval of the reported dense clearance (4x the stop rule's default)
 REPORT_PER_INTERVAL = 200
@@ -111,55 +106,6 @@ def initial_mesh(path: GridPath, init: str, points: int, model: Crazyflie = CRAZ
     raise ValueError(f"init must be one of {INITS}, got {init!r}")
 
 
-def check_guess(level: str, control: bool = False) -> None:
-    """Raise ``ValueError`` unless ``level`` is one of :data:`GUESS_LEVELS` and ``control`` is
-    possible for it (path levels from ``orientation`` up)."""
-    if level == "simple":
-        if control:
-            raise ValueError("the simple guess interpolates the boundary controls; control=True needs a path level")
-    elif level not in GUESS_LEVELS:
-        raise ValueError(f"unknown guess level {level!r}; use one of {GUESS_LEVELS}")
-    else:
-        check_level(level, control)
-
-
-def parse_guess(spec: str) -> tuple[str, bool]:
-    """``"angular_rate+control"`` -> ``("angular_rate", True)``; ``"position"`` -> ``("position", False)``.
-
-    Raises:
-        ValueError: not ``LEVEL`` or ``LEVEL+control``, or not a guess :func:`check_guess` accepts.
-    """
-    level, _, extra = spec.partition("+")
-    if extra not in ("", "control"):
-        raise ValueError(f"a guess spec is LEVEL or LEVEL+control, got {spec!r}")
-    check_guess(level, extra == "control")
-    return level, extra == "control"
-
-
-def make_guess(
-    level: str,
-    world: World,
-    path: GridPath,
-    problem,
-    *,
-    model: Crazyflie = CRAZYFLIE,
-    control: bool = False,
-    constraints: bool = True,
-) -> Guess:
-    """The initial guess of ``level`` (one of :data:`GUESS_LEVELS`) for ``world`` from ``path``.
-
-    ``control`` adds the thrust and torque guess (levels from ``orientation`` up);
-    ``constraints`` clips the guess into the bounds and sets its ends to the boundary values
-    (:func:`jaxtraj.guess.constrain`; a no-op on the simple guess, which satisfies both already).
-    """
-    check_guess(level, control)
-    if level == "simple":
-        guess = simple_guess(problem)
-    else:
-        guess = path_guess(path.waypoints_m, world.start, world.goal, level=level, control=control, model=model)
-    return constrain(guess, problem) if constraints else guess
-
-
 def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
     """The paper's measures of the final trajectory (see the module docstring)."""
     sol, err = refinement.solution, refinement.error
@@ -198,10 +144,10 @@ def check_plan(
     options: Mapping[str, Any] | None,
     time_weight: float,
     retry: Sequence[str] = (),
-) -> tuple[OCP, dict[str, Any], int, list[tuple[str, bool]]]:
+) -> tuple[OCP, dict[str, Any], int, list[GuessSpec]]:
     """Check :func:`plan_trajectory`'s arguments before any work; returns the problem, the typed
-    IPOPT options, the points of the first mesh and the guesses to try, ``(level, control)``
-    each, the first one's first. Raises as :func:`plan_trajectory` does before its path search
+    IPOPT options, the points of the first mesh and the guesses to try (:class:`GuessSpec`
+    each), the first one's first. Raises as :func:`plan_trajectory` does before its path search
     (``ValueError`` naming the argument)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -213,8 +159,7 @@ def check_plan(
         isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS
     ):
         raise ValueError(f"points must be an integer >= {MIN_POINTS} (or None: settings.min_points), got {points!r}")
-    check_guess(guess, control)
-    attempts = [(guess, control)] + [parse_guess(spec) for spec in retry]
+    attempts = [GuessSpec(guess, control)] + [GuessSpec.parse(spec) for spec in retry]
     typed = check_options(options)
     problem = uav_problem(world, model=model, time_weight=time_weight)
     n_points = settings.min_points if points is None else int(points)
@@ -246,7 +191,7 @@ def plan_trajectory(
     Args:
         world: the scenario.
         method: ``"psm"`` (one segment, more points) or ``"psem"`` (segments split).
-        guess: initial-guess level, one of :data:`GUESS_LEVELS`.
+        guess: initial-guess level, one of :data:`~jaxtraj.guess_spec.LEVELS`.
         init: ``"single"`` segment or ``"multi"`` (one per path leg; PSEM only).
         control: guess thrust and torque too (see :func:`make_guess`).
         constraints: clip the guess into the bounds and boundary values (see :func:`make_guess`).
@@ -259,7 +204,7 @@ def plan_trajectory(
         time_weight: ``rho`` of the objective ``J + rho t_f`` (:func:`jaxtraj.uav.uav_problem`);
             0 solves the paper's problem exactly.
         monitor: called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`).
-        retry: guesses (``LEVEL`` or ``LEVEL+control``, :func:`parse_guess`) to plan from, in
+        retry: guesses (``LEVEL`` or ``LEVEL+control``, :meth:`GuessSpec.parse`) to plan from, in
             order, when the plan from the previous one did not succeed (any stop reason but
             ``"interrupted"``); each attempt has ``settings.time_limit_s``. Nothing is retried
             unless asked; ``PlanResult.retries`` says what was tried before the result.
@@ -289,10 +234,10 @@ def plan_trajectory(
     path_s = time.perf_counter() - t_path
     mesh = initial_mesh(path, init, n_points, model)
     guess_s, history, retries = 0.0, [], []
-    for k, (level, with_control) in enumerate(attempts):
+    for k, spec in enumerate(attempts):
         t0 = time.perf_counter()
         first_guess = make_guess(
-            level, world, path, problem, model=model, control=with_control, constraints=constraints
+            spec.level, world, path, problem, model=model, control=spec.control, constraints=constraints
         )
         guess_s += time.perf_counter() - t0
         refinement = refine(

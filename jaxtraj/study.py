@@ -24,18 +24,17 @@ from typing import Any
 import numpy as np
 
 from . import _interrupt
+from .guess_spec import PAPER_SPECS, GuessSpec
 from .ipopt import IpoptIterate
 from .output import write_text
-from .pipeline import PlanResult, parse_guess, plan_trajectory
+from .pipeline import PlanResult, plan_trajectory
 from .refinement import RefinementSettings
 from .uav import DEFAULT_TIME_WEIGHT
 from .worlds import World, load_world
 
 __all__ = [
-    "LEVEL_SPECS",
     "Config",
     "paper_grid",
-    "parse_level",
     "run_config",
     "run_grid",
     "markdown_table",
@@ -43,7 +42,6 @@ __all__ = [
     "COLUMNS",
 ]
 
-LEVEL_SPECS = ("simple", "position", "velocity", "orientation", "angular_rate", "angular_rate+control")
 
 COLUMNS = (
     "world", "init", "level", "constr", "method", "status", "iterations", "ipopt_iterations", "criterion", "abs_error",
@@ -52,13 +50,10 @@ COLUMNS = (
 )  # fmt: skip
 
 
-#: ``"LEVEL"`` or ``"LEVEL+control"`` -> ``(level, control)`` (:func:`jaxtraj.pipeline.parse_guess`)
-parse_level = parse_guess
-
-
 @dataclass(frozen=True, kw_only=True)
 class Config:
-    """One cell of the grid. ``level`` is a :data:`LEVEL_SPECS` entry."""
+    """One cell of the grid. ``level`` is a guess spec, ``LEVEL`` or ``LEVEL+control``
+    (:class:`~jaxtraj.guess_spec.GuessSpec`)."""
 
     world: str
     init: str
@@ -69,7 +64,7 @@ class Config:
 
 def paper_grid(
     worlds: Sequence[str] = ("simple2", "random_columns"),
-    levels: Sequence[str] = LEVEL_SPECS,
+    levels: Sequence[str] = PAPER_SPECS,
     inits: Sequence[str] = ("single", "multi"),
     methods: Sequence[str] = ("psm", "psem"),
     constraints: Sequence[bool] = (True, False),
@@ -108,13 +103,13 @@ def run_config(
     world = world or load_world(config.world)
     start = time.perf_counter()
     try:
-        level, control = parse_level(config.level)
+        spec = GuessSpec.parse(config.level)
         result = plan_trajectory(
             world,
             method=config.method,
-            guess=level,
+            guess=spec.level,
             init=config.init,
-            control=control,
+            control=spec.control,
             constraints=config.constraints,
             settings=settings,
             time_weight=time_weight,

@@ -11,16 +11,16 @@ import pytest
 import jaxtraj as jt
 from jaxtraj import quadrotor as qd
 from jaxtraj.guess import constrain
+from jaxtraj.guess_spec import PATH_LEVELS
 from jaxtraj.levels import (
-    LEVELS,
     _piecewise_cubic,
     flat_outputs,
+    make_guess,
     path_guess,
     position_spline,
     spline_outputs,
     waypoint_times,
 )
-from jaxtraj.pipeline import make_guess
 
 M = jt.CRAZYFLIE
 RADIUS, OMEGA, HEIGHT = 0.8, 1.5, 1.0  # arc of radius 0.8 m flown at 1.5 rad/s
@@ -141,7 +141,7 @@ def test_spline_interpolates_the_waypoints_and_2d_paths_climb_linearly():
     np.testing.assert_allclose(out["velocity"][:, 2], 0.4 / knots[-1], atol=1e-14)
 
 
-@pytest.mark.parametrize("level", LEVELS)
+@pytest.mark.parametrize("level", PATH_LEVELS)
 def test_each_level_adds_its_part_of_the_state(level):
     waypoints = np.array([[0.0, 0.0], [1.0, 0.5], [1.5, 1.5]])
     start, goal = np.array([0.0, 0.0, 1.0]), np.array([1.5, 1.5, 1.0])
@@ -149,7 +149,7 @@ def test_each_level_adds_its_part_of_the_state(level):
     t = np.linspace(0.0, guess.tf, 40)
     x, u = guess.sample(t)
     full = spline_outputs(*position_spline(waypoints, start, goal, M.velocity_max), t)
-    depth = LEVELS.index(level)
+    depth = PATH_LEVELS.index(level)
     np.testing.assert_allclose(x[:, 0:3], full["position"])
     np.testing.assert_allclose(x[:, 3:6], full["velocity"] if depth >= 1 else 0.0)
     np.testing.assert_allclose(x[:, 6:10], full["quaternion"] if depth >= 2 else np.tile([1.0, 0, 0, 0], (40, 1)))
@@ -179,7 +179,7 @@ def test_control_guess_and_its_errors():
     assert guess.label == "angular_rate+control"
     with pytest.raises(ValueError, match="needs the attitude"):
         path_guess(waypoints, start, goal, level="velocity", control=True)
-    with pytest.raises(ValueError, match="unknown path guess level"):
+    with pytest.raises(ValueError, match="unknown guess level"):
         path_guess(waypoints, start, goal, level="torque")
 
 

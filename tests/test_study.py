@@ -9,18 +9,21 @@ from pathlib import Path
 import pytest
 
 from jaxtraj.cli import main
+from jaxtraj.guess_spec import PAPER_SPECS, GuessSpec
 from jaxtraj.refinement import RefinementSettings
-from jaxtraj.study import COLUMNS, LEVEL_SPECS, Config, markdown_table, paper_grid, parse_level, run_config, write_csv
+from jaxtraj.study import COLUMNS, Config, markdown_table, paper_grid, run_config, write_csv
 
 BENCH = Path(__file__).resolve().parent.parent / "bench"
 
 
-def test_parse_level():
-    assert parse_level("position") == ("position", False)
-    assert parse_level("angular_rate+control") == ("angular_rate", True)
+def test_parse_guess_spec():
+    assert GuessSpec.parse("position") == GuessSpec("position", False)
+    assert GuessSpec.parse("angular_rate+control") == GuessSpec("angular_rate", True)
+    assert GuessSpec.parse("angular_rate+control").spec == "angular_rate+control"
+    assert [GuessSpec.parse(s).depth for s in ("simple", "position", "angular_rate")] == [-1, 0, 3]
     for bad in ("orientation+torque", "torque", "velocity+control"):
         with pytest.raises(ValueError, match="LEVEL\\+control|unknown guess level|needs the attitude"):
-            parse_level(bad)
+            GuessSpec.parse(bad)
 
 
 def test_paper_grid_is_the_tables_grid():
@@ -29,7 +32,7 @@ def test_paper_grid_is_the_tables_grid():
     assert len(grid) == 2 * (6 * 2 * 2 + 6 * 2) == 72
     assert len(set(grid)) == len(grid)
     assert not [c for c in grid if c.method == "psm" and c.init == "multi"]
-    assert {c.level for c in grid} == set(LEVEL_SPECS)
+    assert {c.level for c in grid} == set(PAPER_SPECS)
 
 
 def test_a_cell_that_raises_is_a_row_that_says_so():
