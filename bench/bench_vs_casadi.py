@@ -85,17 +85,17 @@ def casadi_solver(nlp, options: dict):
     z = z_hat * ca.DM(nlp.z_scale)
     w = ca.reshape(z[: m * (nx + nu)], nx + nu, m)  # column j = node j
     theta = z[m * (nx + nu) :]
-    breaks = ca.DM(a["break_map"]) @ theta  # T_1..T_S (fixed fractions of t_f, or free)
-    durations = ca.DM(a["duration_map"]) @ theta
-    half_h = ca.vec(0.5 * durations[a["point_segment"].tolist()])
+    breaks = ca.DM(a.break_map) @ theta  # T_1..T_S (fixed fractions of t_f, or free)
+    durations = ca.DM(a.duration_map) @ theta
+    half_h = ca.vec(0.5 * durations[a.point_segment.tolist()])
     f, cost, h = casadi_node_function(prob).map(m)(w[:nx, :], w[nx:, :])
-    node = a["point_node"].tolist()
-    diff = ca.DM(a["diff"].tocoo().astype(float))
+    node = a.point_node.tolist()
+    diff = ca.DM(a.diff.tocoo().astype(float))
     defects = w[:nx, :] @ diff.T - f[:, node] * ca.repmat(half_h.T, nx, 1)  # (nx, P): column p = point p
     g = [ca.vec(defects), ca.vec(h)]
-    if a["ordering"].size:
-        g.append(ca.DM(a["ordering"]) @ theta)
-    objective = ca.dot(half_h * ca.DM(a["quad_weight"]), ca.vec(cost[0, node])) + prob.time_weight * breaks[-1]
+    if a.ordering.size:
+        g.append(ca.DM(a.ordering) @ theta)
+    objective = ca.dot(half_h * ca.DM(a.quad_weight), ca.vec(cost[0, node])) + prob.time_weight * breaks[-1]
     opts = {"expand": True, "print_time": False, "ipopt": {k: v for k, v in options.items() if k != "sb"}}
     opts["ipopt"]["sb"] = "yes"
     return ca.nlpsol("casadi", "ipopt", {"x": z_hat, "f": objective, "g": ca.vertcat(*g)}, opts)

@@ -63,7 +63,77 @@ from .kernels import BlockPatterns, NodeModel, block_patterns, node_first, node_
 from .mesh import Mesh
 from .ocp import OCP
 
-__all__ = ["NLP", "transcribe"]
+__all__ = ["NLP", "NLPArrays", "transcribe"]
+
+
+@dataclass(frozen=True)
+class NLPArrays:
+    """The mesh-dependent constants of an :class:`NLP` (NumPy; built once per mesh by
+    :func:`transcribe`). ``P`` collocation points, ``M`` nodes, ``S`` segments, ``C`` check rows.
+
+    Attributes:
+        point_segment: segment of each collocation point ``(P,)``.
+        point_node: node of each collocation point ``(P,)``.
+        quad_weight: Clenshaw–Curtis weight of each point in its segment ``(P,)``.
+        diff: differentiation matrices, points x nodes, sparse ``(P, M)``.
+        diff_diag: their diagonal ``(P,)`` (part of the dynamics block).
+        diagonal: 1 where a dynamics-block entry is a diagonal one ``(n_dyn,)``.
+        collect: sums per-point values into their nodes, sparse ``(M, P)``.
+        diff_offdiag_values: the constant off-diagonal Jacobian entries of ``diff``.
+        break_map: ``T_1..T_S = break_map @ theta`` ``(S, n_theta)``.
+        duration_map: ``h = duration_map @ theta`` ``(S, n_theta)``.
+        theta_breaks: which break times are the time variables ``(n_theta,)``.
+        time_entry_point: point of each (point, time variable) Jacobian entry.
+        time_entry_var: time variable of each such entry.
+        time_entry_coef: ``d h / d theta`` of each such entry.
+        ordering: the segment-share rows (free break times) ``(n_order, n_theta)``.
+        ordering_values: their nonzeros.
+        path_entry_node: node of each node-path-row Jacobian entry.
+        path_entry_row: path row of each such entry.
+        path_entry_col: node variable of each such entry.
+        check_interp: interpolation weights of the check points ``(C, M)``.
+        check_entry: check row of each check-row Jacobian entry.
+        check_entry_col: node variable of each such entry.
+        check_entry_weight: ``l_j(tau_c)`` of each such entry.
+        check_hess_entry: check row of each check-row Hessian entry.
+        check_hess_a: first path-Hessian index of each such entry.
+        check_hess_b: second path-Hessian index of each such entry.
+        check_hess_weight: ``l_j l_k`` of each such entry.
+        hess_target: Hessian nonzero that each raw Hessian value adds into.
+        jac_scale: variable scale of each Jacobian nonzero's column.
+        hess_scale: product of the variable scales of each Hessian nonzero.
+    """
+
+    point_segment: np.ndarray
+    point_node: np.ndarray
+    quad_weight: np.ndarray
+    diff: sp.csr_matrix | sp.csr_array
+    diff_diag: np.ndarray
+    diagonal: np.ndarray
+    collect: sp.csr_matrix
+    diff_offdiag_values: np.ndarray
+    break_map: np.ndarray
+    duration_map: np.ndarray
+    theta_breaks: np.ndarray
+    time_entry_point: np.ndarray
+    time_entry_var: np.ndarray
+    time_entry_coef: np.ndarray
+    ordering: np.ndarray
+    ordering_values: np.ndarray
+    path_entry_node: np.ndarray
+    path_entry_row: np.ndarray
+    path_entry_col: np.ndarray
+    check_interp: np.ndarray
+    check_entry: np.ndarray
+    check_entry_col: np.ndarray
+    check_entry_weight: np.ndarray
+    check_hess_entry: np.ndarray
+    check_hess_a: np.ndarray
+    check_hess_b: np.ndarray
+    check_hess_weight: np.ndarray
+    hess_target: np.ndarray
+    jac_scale: np.ndarray
+    hess_scale: np.ndarray
 
 
 @dataclass
@@ -86,7 +156,7 @@ class NLP:
     mesh: Mesh
     model: NodeModel
     patterns: BlockPatterns
-    arrays: dict
+    arrays: NLPArrays
     n_variables: int
     n_constraints: int
     z_scale: np.ndarray
@@ -116,54 +186,54 @@ class NLP:
         z = np.asarray(z_hat, dtype=float) * self.z_scale
         w = z[: self.n_nodes * nw].reshape(self.n_nodes, nw)
         theta = z[self.n_nodes * nw :]
-        durations = a["duration_map"] @ theta
-        return w, theta, a["break_map"] @ theta, 0.5 * durations[a["point_segment"]]
+        durations = a.duration_map @ theta
+        return w, theta, a.break_map @ theta, 0.5 * durations[a.point_segment]
 
     # -- evaluation (scaled variables), NumPy in, NumPy out -------------------------------
     def objective_and_constraints(self, z_hat: np.ndarray) -> tuple[float, np.ndarray]:
         a = self.arrays
         w, theta, breaks, half_h = self._split(z_hat)
         f, cost, path = node_values(self.model, w, self.problem.params)
-        node = a["point_node"]
-        defects = a["diff"] @ w[:, : self.problem.n_states] - half_h[:, None] * f[node]
-        objective = float(np.dot(half_h * a["quad_weight"], cost[node])) + self.problem.time_weight * breaks[-1]
+        node = a.point_node
+        defects = a.diff @ w[:, : self.problem.n_states] - half_h[:, None] * f[node]
+        objective = float(np.dot(half_h * a.quad_weight, cost[node])) + self.problem.time_weight * breaks[-1]
         rows = [defects.ravel(), path[self.node_rows]]
         if self.n_check_rows:
-            check_path = node_values(self.model, a["check_interp"] @ w, self.problem.params)[2]
+            check_path = node_values(self.model, a.check_interp @ w, self.problem.params)[2]
             rows.append(check_path[np.arange(self.n_check_rows), self.checks.row])
-        return objective, np.concatenate(rows + [a["ordering"] @ theta])
+        return objective, np.concatenate(rows + [a.ordering @ theta])
 
     def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, pat = self.arrays, self.patterns
         w, _, _, half_h = self._split(z_hat)
         f, jf, cost, grad_cost, jh = node_first(self.model, w, self.problem.params)
-        seg, node, qw = a["point_segment"], a["point_node"], a["quad_weight"]
-        grad_w = (a["collect"] @ (half_h * qw))[:, None] * grad_cost
+        seg, node, qw = a.point_segment, a.point_node, a.quad_weight
+        grad_w = (a.collect @ (half_h * qw))[:, None] * grad_cost
         d_duration = np.bincount(seg, 0.5 * qw * cost[node], minlength=self.mesh.n_segments)
-        d_theta = a["duration_map"].T @ d_duration + self.problem.time_weight * a["break_map"][-1]
+        d_theta = a.duration_map.T @ d_duration + self.problem.time_weight * a.break_map[-1]
         grad = np.concatenate([grad_w.ravel(), d_theta]) * self.z_scale
-        dyn = -half_h[:, None] * jf[node][:, pat.dyn_rows, pat.dyn_cols] + a["diff_diag"][:, None] * a["diagonal"]
+        dyn = -half_h[:, None] * jf[node][:, pat.dyn_rows, pat.dyn_cols] + a.diff_diag[:, None] * a.diagonal
         f_points = f[node]
         values = np.concatenate(
             [
-                a["diff_offdiag_values"],
+                a.diff_offdiag_values,
                 dyn.ravel(),
-                (-0.5 * a["time_entry_coef"][:, None] * f_points[a["time_entry_point"]]).ravel(),
-                jh[a["path_entry_node"], a["path_entry_row"], a["path_entry_col"]],
+                (-0.5 * a.time_entry_coef[:, None] * f_points[a.time_entry_point]).ravel(),
+                jh[a.path_entry_node, a.path_entry_row, a.path_entry_col],
                 self._check_jacobian(w),
-                a["ordering_values"],
+                a.ordering_values,
             ]
         )
-        return grad, values * a["jac_scale"]
+        return grad, values * a.jac_scale
 
     def _check_jacobian(self, w: np.ndarray) -> np.ndarray:
         """Jacobian values of the check rows: ``l_j(tau_c) dh_r/dw (w(tau_c))`` per entry."""
         a = self.arrays
         if not self.n_check_rows:
             return np.zeros(0)
-        jh = node_first(self.model, a["check_interp"] @ w, self.problem.params)[4]
-        entry = a["check_entry"]
-        return a["check_entry_weight"] * jh[entry, self.checks.row[entry], a["check_entry_col"]]
+        jh = node_first(self.model, a.check_interp @ w, self.problem.params)[4]
+        entry = a.check_entry
+        return a.check_entry_weight * jh[entry, self.checks.row[entry], a.check_entry_col]
 
     def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
         a, pat = self.arrays, self.patterns
@@ -172,16 +242,16 @@ class NLP:
         lam = np.asarray(multipliers)[: self.n_defects].reshape(-1, nx)
         mu = np.zeros(self.node_rows.shape)
         mu[self.node_rows] = np.asarray(multipliers)[self.n_defects : self.n_defects + self.n_path_rows]
-        node, qw = a["point_node"], a["quad_weight"]
-        cost_weight = objective_factor * (a["collect"] @ (half_h * qw))
-        dyn_weight = a["collect"] @ (-half_h[:, None] * lam)
+        node, qw = a.point_node, a.quad_weight
+        cost_weight = objective_factor * (a.collect @ (half_h * qw))
+        dyn_weight = a.collect @ (-half_h[:, None] * lam)
         hess, jf, grad_cost = node_second(self.model, w, cost_weight, dyn_weight, mu, self.problem.params)
         # d^2 / (d h_k d w_j) of h_k/2 (sigma q L - lam . f), times d h_k / d theta
         coupling = 0.5 * (objective_factor * qw[:, None] * grad_cost[node] - np.einsum("pc,pcw->pw", lam, jf[node]))
         coupling = coupling[:, pat.time_cols]
         raw = [
             hess[:, pat.hess_rows, pat.hess_cols].ravel(),
-            (a["time_entry_coef"][:, None] * coupling[a["time_entry_point"]]).ravel(),
+            (a.time_entry_coef[:, None] * coupling[a.time_entry_point]).ravel(),
         ]
         if self.n_check_rows:
             start = self.n_defects + self.n_path_rows
@@ -191,23 +261,23 @@ class NLP:
             zeros = np.zeros(self.n_check_rows)
             check_hess = node_second(
                 self.model,
-                a["check_interp"] @ w,
+                a.check_interp @ w,
                 zeros,
                 np.zeros((self.n_check_rows, nx)),
                 weights,
                 self.problem.params,
             )[0]
-            entry = a["check_hess_entry"]
-            raw.append(a["check_hess_weight"] * check_hess[entry, a["check_hess_a"], a["check_hess_b"]])
-        values = np.bincount(a["hess_target"], weights=np.concatenate(raw), minlength=self.hessian_rows.size)
-        return values * a["hess_scale"]
+            entry = a.check_hess_entry
+            raw.append(a.check_hess_weight * check_hess[entry, a.check_hess_a, a.check_hess_b])
+        values = np.bincount(a.hess_target, weights=np.concatenate(raw), minlength=self.hessian_rows.size)
+        return values * a.hess_scale
 
     # -- conversion -----------------------------------------------------------------------
     def pack(self, states: np.ndarray, controls: np.ndarray, break_times: np.ndarray) -> np.ndarray:
         """Scaled decision vector from node states ``(M, n_x)``, controls ``(M, n_u)`` and ``T_1..T_S``
         (with fixed fractions only ``T_S = t_f`` is used)."""
         w = np.concatenate([np.asarray(states, float), np.asarray(controls, float)], axis=1)
-        z = np.concatenate([w.ravel(), np.asarray(break_times, float)[self.arrays["theta_breaks"]]])
+        z = np.concatenate([w.ravel(), np.asarray(break_times, float)[self.arrays.theta_breaks]])
         return z / self.z_scale
 
     def unpack(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -435,38 +505,38 @@ def transcribe(
         [np.zeros(n_defects), problem.path_upper[node_row_of], problem.path_upper[checks.row], np.full(n_order, np.inf)]
     )
     collect = sp.csr_matrix((np.ones(n_points), (point_node, np.arange(n_points))), shape=(n_nodes, n_points))
-    arrays = {
-        "point_segment": point_segment,
-        "point_node": point_node,
-        "quad_weight": quad_weight,
-        "diff": diff,
-        "diff_diag": diff_diag,
-        "diagonal": (patterns.dyn_rows == patterns.dyn_cols).astype(float),
-        "collect": collect,  # sums per-point values into their nodes
-        "diff_offdiag_values": np.concatenate(jac_v),
-        "break_map": break_map,
-        "duration_map": duration_map,
-        "theta_breaks": theta_breaks,
-        "time_entry_point": time_entry_point,
-        "time_entry_var": time_entry_var,
-        "time_entry_coef": time_entry_coef,
-        "ordering": ordering,
-        "ordering_values": ordering[order_r, order_c],
-        "path_entry_node": path_entry_node,
-        "path_entry_row": path_entry_row,
-        "path_entry_col": path_entry_col,
-        "check_interp": check_interp,
-        "check_entry": check_entry,
-        "check_entry_col": check_col,
-        "check_entry_weight": check_entry_weight,
-        "check_hess_entry": hc_entry,
-        "check_hess_a": hc_a,
-        "check_hess_b": hc_b,
-        "check_hess_weight": check_hess_weight,
-        "hess_target": hess_target.ravel(),
-        "jac_scale": z_scale[jacobian_cols],
-        "hess_scale": z_scale[hessian_rows] * z_scale[hessian_cols],
-    }
+    arrays = NLPArrays(
+        point_segment=point_segment,
+        point_node=point_node,
+        quad_weight=quad_weight,
+        diff=diff,
+        diff_diag=diff_diag,
+        diagonal=(patterns.dyn_rows == patterns.dyn_cols).astype(float),
+        collect=collect,  # sums per-point values into their nodes
+        diff_offdiag_values=np.concatenate(jac_v),
+        break_map=break_map,
+        duration_map=duration_map,
+        theta_breaks=theta_breaks,
+        time_entry_point=time_entry_point,
+        time_entry_var=time_entry_var,
+        time_entry_coef=time_entry_coef,
+        ordering=ordering,
+        ordering_values=ordering[order_r, order_c],
+        path_entry_node=path_entry_node,
+        path_entry_row=path_entry_row,
+        path_entry_col=path_entry_col,
+        check_interp=check_interp,
+        check_entry=check_entry,
+        check_entry_col=check_col,
+        check_entry_weight=check_entry_weight,
+        check_hess_entry=hc_entry,
+        check_hess_a=hc_a,
+        check_hess_b=hc_b,
+        check_hess_weight=check_hess_weight,
+        hess_target=hess_target.ravel(),
+        jac_scale=z_scale[jacobian_cols],
+        hess_scale=z_scale[hessian_rows] * z_scale[hessian_cols],
+    )
     return NLP(
         problem=problem,
         mesh=mesh,
