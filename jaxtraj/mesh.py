@@ -45,7 +45,7 @@ class Mesh:
         *,
         free_breaks: bool = False,
     ) -> None:
-        pts: tuple = (points,) if isinstance(points, (int, np.integer)) else tuple(points)
+        pts = tuple(np.atleast_1d(points).tolist())  # a scalar of any number type is one segment
         if not pts:
             raise ValueError("a mesh needs at least one segment")
         for n in pts:

@@ -192,6 +192,12 @@ def test_boundary_values_are_fixed_bounds(problem):
     assert np.all(np.log2(nlp.z_scale) == np.round(np.log2(nlp.z_scale)))  # exact scaling
 
 
+def test_mesh_takes_a_scalar_of_any_number_type_and_names_a_fractional_one():
+    assert Mesh(15.0).points == Mesh(np.int64(15)).points == Mesh(15).points == (15,)
+    with pytest.raises(ValueError, match="integer number of points"):
+        Mesh(15.5)
+
+
 def test_mesh_point_layout_and_time_map():
     mesh = Mesh((4, 3, 5), (0.5, 0.2, 0.3))
     assert mesh.point_node.tolist() == [0, 1, 2, 3, 3, 4, 5, 5, 6, 7, 8, 9]
