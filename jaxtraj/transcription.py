@@ -91,11 +91,13 @@ class NLPArrays:
         path_entry_node: node of each node-path-row Jacobian entry.
         path_entry_row: path row of each such entry.
         path_entry_col: node variable of each such entry.
-        check_interp: interpolation weights of the check points ``(C, M)``.
+        check_interp: interpolation weights of the distinct check locations ``(L, M)``
+            (several rows checked at one place share it, and one kernel evaluation).
+        check_location: location of each check row ``(C,)``, an index into ``check_interp``.
         check_entry: check row of each check-row Jacobian entry.
         check_entry_col: node variable of each such entry.
         check_entry_weight: ``l_j(tau_c)`` of each such entry.
-        check_hess_entry: check row of each check-row Hessian entry.
+        check_hess_entry: check location of each check-row Hessian entry.
         check_hess_a: first path-Hessian index of each such entry.
         check_hess_b: second path-Hessian index of each such entry.
         check_hess_weight: ``l_j l_k`` of each such entry.
@@ -124,6 +126,7 @@ class NLPArrays:
     path_entry_row: np.ndarray
     path_entry_col: np.ndarray
     check_interp: np.ndarray
+    check_location: np.ndarray
     check_entry: np.ndarray
     check_entry_col: np.ndarray
     check_entry_weight: np.ndarray
@@ -200,7 +203,7 @@ class NLP:
         rows = [defects.ravel(), path[self.node_rows]]
         if self.n_check_rows:
             check_path = node_values(self.model, a.check_interp @ w, self.problem.params)[2]
-            rows.append(check_path[np.arange(self.n_check_rows), self.checks.row])
+            rows.append(check_path[a.check_location, self.checks.row])
         return objective, np.concatenate(rows + [a.ordering @ theta])
 
     def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -233,7 +236,7 @@ class NLP:
             return np.zeros(0)
         jh = node_first(self.model, a.check_interp @ w, self.problem.params)[4]
         entry = a.check_entry
-        return a.check_entry_weight * jh[entry, self.checks.row[entry], a.check_entry_col]
+        return a.check_entry_weight * jh[a.check_location[entry], self.checks.row[entry], a.check_entry_col]
 
     def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
         a, pat = self.arrays, self.patterns
@@ -256,14 +259,14 @@ class NLP:
         if self.n_check_rows:
             start = self.n_defects + self.n_path_rows
             nu = np.asarray(multipliers)[start : start + self.n_check_rows]
-            weights = np.zeros((self.n_check_rows, self.problem.n_path))
-            weights[np.arange(self.n_check_rows), self.checks.row] = nu
-            zeros = np.zeros(self.n_check_rows)
+            n_places = a.check_interp.shape[0]
+            weights = np.zeros((n_places, self.problem.n_path))
+            np.add.at(weights, (a.check_location, self.checks.row), nu)
             check_hess = node_second(
                 self.model,
                 a.check_interp @ w,
-                zeros,
-                np.zeros((self.n_check_rows, nx)),
+                np.zeros(n_places),
+                np.zeros((n_places, nx)),
                 weights,
                 self.problem.params,
             )[0]
@@ -426,9 +429,13 @@ def transcribe(
     rows.append(n_defects + row_index[path_entry_node, path_entry_row])
     cols.append(path_entry_node * nw + path_entry_col)
     # check rows: Jacobian entries for every node of the check's segment times the path pattern
-    # of its row; Hessian entries l_j l_k H_r between every pair of nodes (j, k) of the segment
+    # of its row; Hessian entries l_j l_k H between every pair of nodes (j, k) of the segment, once
+    # per check location (H: of the rows' multiplier-weighted sum there)
     n_check = len(checks)
-    check_interp = checks.interpolation(mesh)
+    places, check_location = np.unique(np.column_stack([checks.segment, checks.tau]), axis=0, return_inverse=True)
+    check_location = check_location.reshape(-1).astype(np.int64)
+    located = CheckPoints(places[:, 0].astype(np.int64), places[:, 1], np.zeros(len(places), np.int64))
+    check_interp = located.interpolation(mesh)
     check_entry, check_node, check_col = [], [], []
     hc_entry, hc_row, hc_col, hc_a, hc_b = [], [], [], [], []
     pa, pb = patterns.path_hess_rows, patterns.path_hess_cols
@@ -439,6 +446,9 @@ def transcribe(
         check_entry.append(np.full(nodes.size * wcols.size, c))
         check_node.append(np.repeat(nodes, wcols.size))
         check_col.append(np.tile(wcols, nodes.size))
+    for c in range(len(located)):
+        k = located.segment[c]
+        nodes = offsets[k] + np.arange(mesh.points[k])
         nj, nl = (g.ravel() for g in np.meshgrid(nodes, nodes, indexing="ij"))
         r = (nj[:, None] * nw + pa[None, :]).ravel()
         q = (nl[:, None] * nw + pb[None, :]).ravel()
@@ -453,7 +463,7 @@ def transcribe(
     hc_entry, hc_row, hc_col, hc_a, hc_b = (cat(v) for v in (hc_entry, hc_row, hc_col, hc_a, hc_b))
     rows.append(n_defects + n_path_rows + check_entry)
     cols.append(check_node * nw + check_col)
-    check_entry_weight = check_interp[check_entry, check_node]
+    check_entry_weight = check_interp[check_location[check_entry], check_node]
     ordering = np.zeros((0, n_theta))
     if mesh.free_breaks and n_seg > 1:
         ordering = duration_map - min_fraction * break_map[-1][None, :]
@@ -526,6 +536,7 @@ def transcribe(
         path_entry_row=path_entry_row,
         path_entry_col=path_entry_col,
         check_interp=check_interp,
+        check_location=check_location,
         check_entry=check_entry,
         check_entry_col=check_col,
         check_entry_weight=check_entry_weight,
