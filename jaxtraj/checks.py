@@ -159,7 +159,7 @@ def path_excess(problem: OCP, w: np.ndarray) -> np.ndarray:
 
 
 def interval_checks(
-    problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float
+    problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float, always=None
 ) -> CheckPoints:
     """``count`` check points inside every node interval of ``mesh`` (equally spaced in ``tau``),
     each with the rows that ``sample`` comes within ``margin`` of their bound there (:func:`near_rows`).
@@ -168,6 +168,7 @@ def interval_checks(
         problem: the OCP; mesh: the mesh; break_times: its break times ``(S + 1,)`` (s).
         sample: ``times (K,) -> node variables (K, n_w)``, e.g. the guess of the solve.
         count: points per interval (0: none); margin: constraint units.
+        always: rows imposed at every check point whatever the margin, bool ``(n_path,)``.
     """
     if count == 0 or problem.n_path == 0:
         return CheckPoints.empty()
@@ -178,17 +179,20 @@ def interval_checks(
         tau.append((nodes[:-1, None] + inner[None, :] * np.diff(nodes)[:, None]).ravel())
         segment.append(np.full(tau[-1].size, k))
     inside = CheckPoints(np.concatenate(segment), np.concatenate(tau), np.zeros(sum(map(len, tau)), np.int64))
-    point, row = np.nonzero(near_rows(problem, sample(inside.times(break_times)), margin))
+    point, row = np.nonzero(near_rows(problem, sample(inside.times(break_times)), margin, always))
     return CheckPoints(inside.segment[point], inside.tau[point], row)
 
 
-def near_rows(problem: OCP, w: np.ndarray, margin: float) -> np.ndarray:
+def near_rows(problem: OCP, w: np.ndarray, margin: float, always=None) -> np.ndarray:
     """Row mask ``(K, n_path)``: rows within ``margin`` (constraint units) of a bound at ``w (K, n_w)``,
-    or beyond it. Equality rows are always on; ``margin = inf`` switches every row on."""
+    or beyond it. Equality rows and the rows ``always`` (bool ``(n_path,)``) are always on;
+    ``margin = inf`` switches every row on."""
     if np.isinf(margin):
         return np.ones((len(w), problem.n_path), dtype=bool)
-    equality = problem.path_lower == problem.path_upper
-    return (path_excess(problem, w) > -margin) | equality[None, :]
+    on = problem.path_lower == problem.path_upper
+    if always is not None:
+        on = on | np.asarray(always, dtype=bool)
+    return (path_excess(problem, w) > -margin) | on[None, :]
 
 
 @dataclass(frozen=True)

@@ -415,6 +415,7 @@ def plan_report(result) -> dict[str, Any]:
         min_clearance_dense=m["min_clearance_dense"],
         closest_time=m["closest_time"],
         stop_reason=result.refinement.stop_reason,
+        endpoint_notes=result.world.endpoint_notes(),
         retries=list(result.retries),
         history=[r.as_dict() for r in result.refinement.history],
         path=result.path.as_dict(),
@@ -441,6 +442,8 @@ def _plan(args, ready: Callable[[], None]) -> int:
     )  # fmt: skip
     check_plan(world, points=None, model=CRAZYFLIE, **common)
     ready()
+    for note in world.endpoint_notes():
+        print(f"note: {note}", file=sys.stderr)
     heartbeat = None if args.quiet else _Heartbeat()
 
     def progress(i, rec):

@@ -75,6 +75,10 @@ class OCP:
             variables, so they hold exactly in the solution.
         path_constraints: ``h(x, u, params) -> (n_path,)`` or ``None``.
         path_lower, path_upper: bounds of ``h`` (default ``[0, inf)``).
+        path_margin: how far (constraint units) from its bound a path row may be at the guess
+            and still matter: the refinement loop leaves rows farther than this out of the NLP
+            until a solution approaches them (:class:`~jaxtraj.refinement.RefinementSettings`
+            ``row_margin``); ``inf`` (default) imposes every row everywhere.
         tf_bounds: ``(tf_min, tf_max)`` in seconds; equal values fix ``t_f``.
         tf_guess: typical final time (s) for guesses that know nothing but the OCP (the simple
             guess); ``None``: the middle of ``tf_bounds`` (``max(2 tf_min, 1)`` if unbounded).
@@ -103,6 +107,7 @@ class OCP:
     path_constraints: NodeFunction | None = None
     path_lower: Any = None
     path_upper: Any = None
+    path_margin: float = np.inf
     tf_bounds: tuple[float, float] = (0.0, np.inf)
     tf_guess: float | None = None
     time_weight: float = 0.0
@@ -164,6 +169,10 @@ class OCP:
         if not (np.isfinite(rho) and rho >= 0.0):
             raise ValueError(f"time_weight must be finite and >= 0, got {self.time_weight!r}")
         set_("time_weight", rho)
+        margin = float(self.path_margin)
+        if not margin > 0.0:
+            raise ValueError(f"path_margin must be positive, got {self.path_margin!r}")
+        set_("path_margin", margin)
 
         x0, u0 = jnp.zeros(nx), jnp.zeros(nu)
         out = jax.eval_shape(self.dynamics, x0, u0, self.params)

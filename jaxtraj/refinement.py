@@ -43,16 +43,22 @@ coarse first mesh this is where the optimiser goes (walls at 15 points: through 
 obstacle, row excess 0.09 of at most 0.097), and the refinement never recovered from that
 topology. The first solve imposes every path row at every interval midpoint, as its guess may be
 far from the solution; later solves impose the rows that their guess, the previous solution,
-comes within ``check_margin`` of there. The midpoints make the violation shallower (walls: 0.07)
-rather than impossible; with them the later solves pull the trajectory out (walls, every path
-level, PSM and PSEM: ok in 3–4 solves). Measured cost: a first NLP from a guess that runs through
-several obstacles is harder (random_columns from the simple guess ends at the time limit;
-``interval_checks=0`` ends ok there).
+comes within ``check_margin`` (at most the row margin) of there, and the active rows. The
+midpoints make the violation shallower (walls: 0.07) rather than impossible; with them the later
+solves pull the trajectory out (walls, every path level, PSM and PSEM: ok in 3–4 solves).
+Measured cost: a first NLP from a guess that runs through several obstacles is harder
+(random_columns from the simple guess ends at the time limit; ``interval_checks=0`` ends ok there).
 
-``row_margin`` prunes node rows: a path row is imposed at a node only where the guess comes
-within ``row_margin`` of its bound there (plus the required places), so far obstacles get no
-rows at all; rows the trajectory later approaches are added by the dense check like any other
-violation.
+``row_margin`` prunes node rows (the 3D worlds' problems set it, ``OCP.path_margin``; 2D ones
+impose every row): from the second solve on, a path row is imposed at a node only where the guess,
+the previous solution, comes within ``row_margin`` of its bound there, plus the required places,
+so far obstacles get no rows at all. A row that the dense check finds violated or nearly so
+becomes *active*: imposed at every node and check point from then on, wherever the trajectory
+moves (a required place alone is a time, and the trajectory's timing changes between solves).
+The first solve imposes every row: its guess, a grid path, may be far from the solution, and
+measured on forest with rows within 0.2 m of the grid path only, the first solution flew through
+boxes that had no rows (57 % of its dense samples inside a keep-out zone); with every row it
+ended ok in 4 solves.
 """
 
 from __future__ import annotations
@@ -114,11 +120,13 @@ class RefinementSettings:
         check_points: add check rows where the dense check finds a violation, and the interval
             check points; ``False`` keeps the constraints at the nodes only (a violation between
             them then ends the loop).
-        row_margin: impose a node's path row only where the guess is within this distance
-            (constraint units) of the row's bound; ``inf`` imposes every row at every node.
+        row_margin: from the second solve on, impose a node's path row only where the guess is
+            within this distance (constraint units) of the row's bound, or the row is active (see
+            the module docstring); ``inf`` imposes every row at every node; ``None`` (default):
+            the problem's own ``path_margin`` (``inf`` unless it sets one).
         interval_checks: check points inside every node interval on every solve, with the path
-            rows the guess comes within ``check_margin`` (constraint units) of there (see the
-            module docstring); 0: none.
+            rows the guess comes within ``check_margin`` (constraint units; at most the row margin)
+            of there, all of them on the first solve (see the module docstring); 0: none.
         dual_warm_start: start every solve after the first from the previous solution's
             multipliers, mapped onto the new mesh (:mod:`jaxtraj.warmstart`), not only its primal.
     """
@@ -134,7 +142,7 @@ class RefinementSettings:
     dense_per_interval: int = 50
     path_tolerance: float = 1e-3
     check_points: bool = True
-    row_margin: float = math.inf
+    row_margin: float | None = None
     interval_checks: int = 1
     check_margin: float = 2.0
     dual_warm_start: bool = True
@@ -160,7 +168,7 @@ class RefinementSettings:
             raise ValueError(f"interval_checks must be a non-negative integer, got {self.interval_checks!r}")
         if not self.check_margin > 0:
             raise ValueError(f"check_margin must be positive, got {self.check_margin}")
-        if not self.row_margin > 0:
+        if self.row_margin is not None and not self.row_margin > 0:
             raise ValueError(f"row_margin must be positive, got {self.row_margin}")
 
 
@@ -332,6 +340,8 @@ def refine(
     start = time.perf_counter()
     history: list[IterationRecord] = []
     required = RequiredRows.empty()
+    active = np.zeros(problem.n_path, dtype=bool)  # rows a solution came near: imposed everywhere
+    pruned = math.isfinite(_row_margin(problem, settings))
     stop_reason = StopReason.MAX_ITERATIONS
     previous: Solution | None = None
     for it in range(settings.max_iterations):
@@ -340,7 +350,7 @@ def refine(
         if math.isfinite(remaining):
             opts["max_wall_time"] = max(remaining, 1e-3)
         guess = resolve_guess(problem, guess)
-        node_rows, checks = _path_rows(problem, mesh, guess, required, settings, first=previous is None)
+        node_rows, checks = _path_rows(problem, mesh, guess, required, active, settings, first=previous is None)
         warm = previous if settings.dual_warm_start else None
         solution = solve(
             problem, mesh, guess, options=opts, warm_start=warm, node_rows=node_rows, checks=checks, monitor=monitor
@@ -376,10 +386,13 @@ def refine(
             stop_reason = StopReason.INTERRUPTED
             break
         grown = required.add(check.times, check.rows) if settings.check_points else required
-        if converged and not _adds_rows(problem, mesh, solution, required, grown, settings):
+        grown_active = active.copy()
+        if pruned and settings.check_points:
+            grown_active[check.rows] = True
+        if converged and not _adds_rows(problem, mesh, solution, (required, active), (grown, grown_active), settings):
             stop_reason = StopReason.COLLISION  # no row left to add on this mesh
             break
-        required = grown
+        required, active = grown, grown_active
         if time.perf_counter() - start >= settings.time_limit_s:
             stop_reason = StopReason.TIME_LIMIT
             break
@@ -414,36 +427,47 @@ def refine(
     return Refinement(solution, report, history, check, stop_reason)
 
 
-def _adds_rows(
-    problem: OCP, mesh: Mesh, solution: Solution, required: RequiredRows, grown: RequiredRows, settings
-) -> bool:
+def _adds_rows(problem: OCP, mesh: Mesh, solution: Solution, rows, grown, settings) -> bool:
     """Whether ``grown`` gives the next solve of ``mesh`` from ``solution`` more path rows (node
-    rows or check rows) than ``required``."""
+    rows or check rows) than ``rows``; each is a pair of the required places and the active rows."""
     same_mesh = mesh.with_segments(mesh.points, np.diff(solution.break_times))
-    mask, before = _path_rows(problem, same_mesh, Guess.from_solution(solution), required, settings)
-    more_mask, after = _path_rows(problem, same_mesh, Guess.from_solution(solution), grown, settings)
+    guess = Guess.from_solution(solution)
+    mask, before = _path_rows(problem, same_mesh, guess, rows[0], rows[1], settings)
+    more_mask, after = _path_rows(problem, same_mesh, guess, grown[0], grown[1], settings)
     if mask is None or more_mask is None or before is None or after is None:
         return False  # no path rows at all
     return bool(more_mask.sum() > mask.sum() or len(after) > len(before))
 
 
+def _row_margin(problem: OCP, settings: RefinementSettings) -> float:
+    return problem.path_margin if settings.row_margin is None else settings.row_margin
+
+
 def _path_rows(
-    problem: OCP, mesh: Mesh, guess: Guess, required: RequiredRows, settings: RefinementSettings, first: bool = False
+    problem: OCP,
+    mesh: Mesh,
+    guess: Guess,
+    required: RequiredRows,
+    active: np.ndarray,
+    settings: RefinementSettings,
+    first: bool = False,
 ) -> tuple[np.ndarray | None, CheckPoints | None]:
     """The node-row mask and check points of the next solve: rows near the guess at each node
-    (``row_margin``), every required place, mapped onto ``mesh`` with the guess's break times,
-    and the interval check points near the guess (``interval_checks``, ``check_margin``)."""
+    (the row margin) and the ``active`` rows at every node, every required place, mapped onto
+    ``mesh`` with the guess's break times, and the interval check points near the guess
+    (``interval_checks``, ``check_margin``), with the active rows at every one."""
     if problem.n_path == 0:
         return None, None
     breaks = mesh.break_fractions() * guess.tf
-    if math.isinf(settings.row_margin):
+    row_margin = math.inf if first else _row_margin(problem, settings)
+    if math.isinf(row_margin):
         mask = np.ones((mesh.n_nodes, problem.n_path), dtype=bool)
     else:
         states, controls = guess.sample(mesh.node_times(breaks))
-        mask = near_rows(problem, np.concatenate([states, controls], axis=1), settings.row_margin)
+        mask = near_rows(problem, np.concatenate([states, controls], axis=1), row_margin, active)
     mask, checks = required.place(mesh, breaks, mask)
     sample = lambda t: np.concatenate(guess.sample(t), axis=1)  # noqa: E731
-    margin = math.inf if first else settings.check_margin  # the first guess may be far from the solution
+    margin = math.inf if first else min(settings.check_margin, row_margin)  # first: see the module docstring
     count = settings.interval_checks if settings.check_points else 0
-    near = interval_checks(problem, mesh, breaks, sample, count, margin)
+    near = interval_checks(problem, mesh, breaks, sample, count, margin, active)
     return mask, checks.merge(near)

@@ -26,12 +26,18 @@ Where we differ from the paper's literal NLP, and why:
   ``q_w >= 0`` (the hemisphere of ``q_f``).
 * **Obstacles** are the unique obstacle cells of the world (the files of ``orchard`` and
   ``forest`` repeat cells; repeated rows would make the constraint Jacobian rank deficient).
-  2D worlds: columns, ``(x - x_o)^2 + (y - y_o)^2 >= R^2`` with ``R = r_obs + r_safe``; 3D
-  worlds: spheres. Each row is divided by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`,
-  1 mm): the feasible set is the paper's, and the row reads in metres near the keep-out
-  boundary — exactly so at the tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is
-  ``d = R - c``. So the refinement loop's default path tolerance of 1e-3 (constraint units)
-  means "clearance >= -1 mm" (:mod:`jaxtraj.refinement`).
+  2D worlds: the paper's columns, ``(x - x_o)^2 + (y - y_o)^2 >= R^2`` with
+  ``R = r_obs + r_safe``. 3D worlds: not the paper code's circumscribed spheres, which make the
+  shipped worlds' endpoints infeasible, but the occupied cell boxes themselves, merged
+  (:mod:`jaxtraj.worlds.boxes`, which says why): ``D_o(r)^2 >= R_o^2``, where ``D_o`` is a smooth
+  distance to box ``o`` (:func:`smooth_box_distance`, at most
+  :data:`~jaxtraj.worlds.boxes.SMOOTHING_BOUND` above the exact distance) and
+  ``R_o = required_o + SMOOTHING_BOUND``, so a satisfied row keeps the exact distance; a box
+  relaxed for an endpoint gets at most that endpoint's own smooth distance. Each row is divided
+  by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`, 1 mm): the feasible set is unchanged, and
+  the row reads in metres near the keep-out boundary — exactly so at the tolerance, where
+  ``(d^2 - R^2) / (2R - c) = -c`` is ``d = R - c``. So the refinement loop's default path
+  tolerance of 1e-3 (constraint units) means "clearance >= -1 mm" (:mod:`jaxtraj.refinement`).
 * **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
   ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
   implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
@@ -47,6 +53,7 @@ Where we differ from the paper's literal NLP, and why:
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from scipy.spatial import KDTree
@@ -54,7 +61,7 @@ from scipy.spatial import KDTree
 from . import quadrotor
 from .ocp import OCP
 from .quadrotor import CRAZYFLIE, Crazyflie
-from .worlds import World
+from .worlds import World, boxes
 
 __all__ = [
     "running_cost",
@@ -70,6 +77,9 @@ __all__ = [
 DEFAULT_TIME_WEIGHT = 0.05
 #: clearance (m) that the obstacle rows' scaling maps onto a path excess of exactly 1e-3
 CLEARANCE_TOLERANCE = 1e-3
+#: the 3D problems' ``path_margin`` (m): a box row enters the NLP where the guess comes within
+#: this of the box's required distance, from the second solve on (:mod:`jaxtraj.refinement`)
+BOX_ROW_MARGIN = 0.5
 
 
 def running_cost(x, u, p):
@@ -89,14 +99,42 @@ def _obstacle_constraints(x, u, p):
     return (jnp.sum(d * d, axis=1) - radius**2) / (2.0 * radius - p["clearance_tolerance"])
 
 
-def _obstacle_and_norm_constraints(x, u, p):
-    q = x[6:10]
-    return jnp.concatenate([_obstacle_constraints(x, u, p), jnp.array([jnp.dot(q, q) - 1.0])])
+def smooth_box_distance(position, centres, halves, smoothing=boxes.SMOOTHING_M):
+    """Smooth signed distance (m) from a position ``(3,)`` to boxes (centres and half-extents
+    ``(n, 3)``), ``(n,)``, negative inside: ``|e| - s(-m)`` with ``q = |y| - h`` (``y = r - c``),
+    ``e_i = s(q_i)``, ``m`` a smooth ``max_i q_i`` (log-sum-exp) and
+    ``s(v) = (v + sqrt(v^2 + eps^2)) / 2`` a smooth ``max(v, 0)``; ``|.|`` of ``y`` is smoothed
+    the same way. Infinitely differentiable; at most the exact distance plus
+    :data:`~jaxtraj.worlds.boxes.SMOOTHING_BOUND` outside the box; and inside it, where an
+    unsigned distance would be flat, its gradient still points out of the box."""
+    eps = smoothing
+
+    def s(v):
+        return 0.5 * (v + jnp.sqrt(v * v + eps**2))
+
+    y = position[None, :3] - centres
+    q = jnp.sqrt(y * y + eps**2) - halves
+    outside = jnp.sqrt(jnp.sum(s(q) ** 2, axis=1))
+    inside = s(-eps * jax.nn.logsumexp(q / eps, axis=1))
+    return outside - inside
+
+
+def _box_constraints(x, u, p):
+    return smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
 
 
 def _norm_constraint(x, u, p):
     q = x[6:10]
     return jnp.array([jnp.dot(q, q) - 1.0])
+
+
+def _with_norm(rows):
+    """``rows`` followed by the paper's unit-norm row (its literal NLP)."""
+
+    def path(x, u, p):
+        return jnp.concatenate([rows(x, u, p), _norm_constraint(x, u, p)])
+
+    return path
 
 
 def uav_problem(
@@ -119,10 +157,10 @@ def uav_problem(
             flight that needs to tilt (see the module docstring).
 
     Raises:
-        WorldError: the start or goal lies within the keep-out radius of an obstacle
+        WorldError: the start or goal of a 2D world lies within the keep-out radius of a column
             (:meth:`~jaxtraj.worlds.World.check_endpoints`): every trajectory would violate an
-            obstacle row at its fixed end, and IPOPT would grind to "infeasible" instead.
-            The shipped 3D worlds do so today (their obstacle model is the 3D-worlds issue).
+            obstacle row at its fixed end, and IPOPT would grind to "infeasible" instead. (3D
+            worlds relax the cells next to such an endpoint, :meth:`~jaxtraj.worlds.World.endpoint_notes`.)
     """
     world.check_endpoints()
     hover_u = quadrotor.hover_control(model)
@@ -133,23 +171,27 @@ def uav_problem(
         "Q": jnp.asarray(model.Q),
         "Q_q": jnp.asarray(model.Q_q),
         "R": jnp.asarray(model.R),
-        "obstacle_centres": jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension),
-        "keep_out_radius": jnp.asarray(world.keep_out_radius),
         "clearance_tolerance": jnp.asarray(CLEARANCE_TOLERANCE),
     }
+    if world.boxes is None:
+        params["obstacle_centres"] = jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension)
+        params["keep_out_radius"] = jnp.asarray(world.keep_out_radius)
+        rows, n_obs = _obstacle_constraints, len(world.obstacle_centres)
+    else:
+        params.update(_box_params(world.boxes, [world.start, world.goal]))
+        rows, n_obs = _box_constraints, len(world.boxes)
     vmax = model.velocity_max
     tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
     q_upper = 1.0 if literal_quaternion_norm else np.inf
     q_lower_vec = -1.0 if literal_quaternion_norm else -np.inf
     state_lower = np.concatenate([world.position_bounds[:, 0], [-vmax] * 3, [0.0], [q_lower_vec] * 3, [-np.inf] * 3])
     state_upper = np.concatenate([world.position_bounds[:, 1], [vmax] * 3, [q_upper] * 4, [np.inf] * 3])
-    n_obs = len(world.obstacle_centres)
     if literal_quaternion_norm:
-        path = _obstacle_and_norm_constraints if n_obs else _norm_constraint
+        path = _with_norm(rows) if n_obs else _norm_constraint
         path_lower = np.concatenate([np.zeros(n_obs), [0.0]])
         path_upper = np.concatenate([np.full(n_obs, np.inf), [0.0]])
     else:
-        path = _obstacle_constraints if n_obs else None
+        path = rows if n_obs else None
         path_lower = np.zeros(n_obs) if n_obs else None
         path_upper = None
     return OCP(
@@ -169,6 +211,7 @@ def uav_problem(
         path_constraints=path,
         path_lower=path_lower,
         path_upper=path_upper,
+        path_margin=BOX_ROW_MARGIN if world.boxes is not None else np.inf,
         tf_bounds=(tf_min, model.tf_max),
         tf_guess=min(2.0 * tf_min, model.tf_max) if tf_min > 0 else None,
         time_weight=time_weight,
@@ -177,20 +220,45 @@ def uav_problem(
     )
 
 
+def _box_params(obstacles: boxes.Boxes, endpoints) -> dict:
+    """The box rows' parameters: centres, half-extents, smoothing, and each box's row radius
+    ``min(required + SMOOTHING_BOUND, D(start), D(goal))``, so the fixed endpoints satisfy their
+    rows (a relaxed box: the endpoint's own smooth distance)."""
+    centres, halves = jnp.asarray(obstacles.centres), jnp.asarray(obstacles.halves)
+    own = [np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints]
+    radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, np.minimum(*own))
+    return {
+        "box_centres": centres,
+        "box_halves": halves,
+        "box_radius": jnp.asarray(radius),
+        "box_smoothing": jnp.asarray(boxes.SMOOTHING_M),
+    }
+
+
 def clearance(world: World, positions) -> np.ndarray:
-    """Signed clearance (m) of positions ``(K, 3)``: distance to the nearest obstacle centre
-    (xy for columns, xyz for spheres) minus the keep-out radius; negative means inside.
+    """Signed clearance (m) of positions ``(K, 3)``, negative where the UAV is too close:
+    2D, the xy distance to the nearest column centre minus the keep-out radius; 3D, the smallest
+    exact distance to an occupied cell box minus the distance required of it (the UAV's radius,
+    or an endpoint's own for a relaxed box, :mod:`jaxtraj.worlds.boxes`).
     Returns ``(K,)``; ``+inf`` where the world has no obstacles."""
+    if world.boxes is not None:
+        return boxes.clearance(world.boxes, positions)[0]
     return world.nearest_obstacle(positions)[0] - world.keep_out_radius
 
 
 def keep_out_excess(world: World, positions) -> np.ndarray:
     """Summed depth (m) inside keep-out zones of positions ``(K, 3)``:
-    ``sum_o max(0, r_keep - d_o)``, with ``d_o`` as in :func:`clearance`. Returns ``(K,)``.
-    Only the obstacles within ``r_keep`` of each position are visited (k-d trees), so it costs
-    no ``K x n`` arrays."""
+    ``sum_o max(0, r_o - d_o)``, with ``d_o`` and ``r_o`` as in :func:`clearance` (2D: the
+    column centre distance and the keep-out radius; 3D: the box distance and its required
+    distance). Returns ``(K,)``. Only the obstacles within reach of each position are visited
+    (k-d trees), so it costs no ``K x n`` arrays."""
     p = np.atleast_2d(np.asarray(positions, dtype=float))[:, : world.dimension]
     out = np.zeros(len(p))
+    if world.boxes is not None:
+        b = world.boxes
+        point, box, distance = boxes.box_distances(p, b.centres, b.halves, b.required.max() if len(b) else 0.0)
+        np.add.at(out, point, np.maximum(b.required[box] - distance, 0.0))
+        return out
     if len(world.obstacle_centres) == 0:
         return out
     pairs = KDTree(p).sparse_distance_matrix(

@@ -117,7 +117,7 @@ def test_line_of_sight_through_a_corner_is_blocked():
 @pytest.mark.parametrize("name", WORLDS)
 def test_shipped_worlds(name):
     world = load_world(name)
-    blocked = world.grid == 1
+    blocked = world.blocked  # the grid's blocked cells and every listed obstacle (random_spheres)
     neighbourhood = 8 if world.dimension == 2 else 26
     grid = GridMap(blocked, neighbourhood)
     a = astar(grid, world.start_cell, world.goal_cell)
@@ -155,9 +155,12 @@ def test_stored_paths_do_not_keep_clearance():
     assert plan(world).min_clearance_m < 0 <= plan(world, clearance=True).min_clearance_m
 
 
-def test_clearance_impossible_is_a_clear_error():
-    with pytest.raises(PlanningError, match="keep-out radius.*plan without clearance"):
-        plan(load_world("forest"), clearance=True)
+def test_clearance_paths_in_3d_keep_away_from_the_boxes_or_say_why_not():
+    forest = load_world("forest")
+    assert plan(forest).min_clearance_m < -0.05 < -1e-9 < plan(forest, clearance=True).min_clearance_m + 1e-9
+    # orchard's gaps are narrower than the UAV: no grid path of such cells joins its endpoints
+    with pytest.raises(PlanningError, match="not connected.*plan without clearance"):
+        plan(load_world("orchard"), clearance=True)
 
 
 # ---- randomised grids -------------------------------------------------------------------------

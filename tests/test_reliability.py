@@ -185,10 +185,14 @@ def test_start_in_a_keep_out_zone_is_refused_before_any_solve(tmp_path, capsys):
         )
 
 
-def test_shipped_3d_worlds_are_refused_for_trajectories_with_the_reason(capsys):
-    rc, out, err = run_cli(["plan", "--world", "forest", "--no-cache"], capsys)
-    assert rc == EXIT_USAGE
-    assert_one_line(err, "world forest: goal", "within the keep-out radius 0.158 m", "cell [13, 14, 6]")
+def test_3d_endpoints_next_to_an_obstacle_are_planned_and_said(capsys):
+    # the goal lies 0.05 m from a cell, closer than the UAV radius: not refused, never silent
+    rc, out, err = run_cli(
+        ["plan", "--world", "forest", "--no-cache", "--quiet", "--max-iterations", "1", "--time-limit", "1"], capsys
+    )
+    assert rc == EXIT_FAILED  # one iteration in 1 s cannot end ok
+    assert_one_line(err, "note: goal [0.4, 0.4, 0.6] lies 0.05 m from the occupied cell [13, 14, 6]",
+                    "closer than the UAV radius 0.0717 m")  # fmt: skip
 
 
 # ---- options, numbers, sizes, outputs ---------------------------------------------------------

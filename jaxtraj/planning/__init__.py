@@ -16,12 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import KDTree
 
-from ..worlds import World
+from ..worlds import World, boxes
 from .grid import NEIGHBOURHOODS, GridMap, PlanningError
 from .search import SearchResult, astar, lazy_theta_star
 
-__all__ = ["ALGORITHMS", "GridMap", "NEIGHBOURHOODS", "GridPath", "PlanningError", "astar", "lazy_theta_star", "plan",
-           "segment_clearance"]  # fmt: skip
+__all__ = ["ALGORITHMS", "GridMap", "NEIGHBOURHOODS", "GridPath", "PlanningError", "astar", "lazy_theta_star",
+           "path_clearance", "plan", "segment_clearance"]  # fmt: skip
 
 ALGORITHMS = {"lazy-theta": lazy_theta_star, "astar": astar}
 
@@ -38,8 +38,8 @@ class GridPath:
         length_m: polyline length in metres (of ``waypoints_m``).
         expansions: vertex expansions of the search; time_s: wall time of the whole
             :func:`plan` call (grid set-up, search and the clearance measure).
-        min_clearance_m: smallest distance of any leg from an obstacle centre minus the
-            keep-out radius (negative: the leg enters a keep-out disc/sphere).
+        min_clearance_m: the path's smallest clearance (:func:`path_clearance`; negative: a
+            leg comes closer to an obstacle than the UAV may).
     """
 
     world: str
@@ -94,6 +94,37 @@ def segment_clearance(points: np.ndarray, centres: np.ndarray, radius: float) ->
     return best - radius
 
 
+#: samples per cell length along a leg for the clearance of a 3D path (its boxes)
+SAMPLES_PER_CELL = 20
+
+
+def path_clearance(world: World, waypoints_m: np.ndarray) -> float:
+    """Smallest clearance (m) of the polyline ``waypoints_m`` ``(K, 3)``: 2D, exact distance to
+    the column centres minus the keep-out radius (:func:`segment_clearance`); 3D, the box
+    clearance (:func:`jaxtraj.worlds.boxes.clearance`) sampled :data:`SAMPLES_PER_CELL` times per
+    cell length along every leg."""
+    if world.boxes is None:
+        return segment_clearance(waypoints_m[:, :2], world.obstacle_centres, world.keep_out_radius)
+    legs = np.diff(waypoints_m, axis=0)
+    counts = np.maximum(np.ceil(np.linalg.norm(legs, axis=1) / world.cell_size * SAMPLES_PER_CELL), 1).astype(int)
+    points = np.concatenate([a + np.linspace(0.0, 1.0, n + 1)[:, None] * d for a, d, n in
+                             zip(waypoints_m[:-1], legs, counts)])  # fmt: skip
+    return float(boxes.clearance(world.boxes, points)[0].min())
+
+
+def _inflated(world: World) -> np.ndarray:
+    """A 3D world's blocked cells plus every free cell whose centre is closer to an obstacle box than
+    the box requires (:func:`jaxtraj.worlds.boxes.clearance`), except the start and goal cells."""
+    blocked = world.blocked.copy()
+    free = np.argwhere(~blocked)
+    assert world.boxes is not None
+    near = free[boxes.clearance(world.boxes, world.cells_to_metres(free))[0] < 0]
+    blocked[tuple(near.T)] = True
+    for cell in (world.start_cell, world.goal_cell):
+        blocked[tuple(cell)] = False
+    return blocked
+
+
 def plan(
     world: World,
     algorithm: str = "lazy-theta",
@@ -106,7 +137,10 @@ def plan(
         world: the scenario; its grid cells with value 1 are blocked.
         algorithm: ``"lazy-theta"`` (any-angle) or ``"astar"``.
         neighbourhood: 4 or 8 (2D), 6 or 26 (3D); 0 means 8 / 26.
-        clearance: keep every leg ``world.keep_out_radius`` away from the obstacle centres.
+        clearance: 2D, keep every leg ``world.keep_out_radius`` away from the column centres;
+            3D, plan through cells whose centres keep the boxes' required distance (the start
+            and goal cells aside); legs between them are checked on the grid, so the path's
+            clearance is close to, not exactly, that (``min_clearance_m`` measures it).
 
     Raises:
         PlanningError: unknown algorithm or neighbourhood, start/goal outside the grid or
@@ -115,9 +149,12 @@ def plan(
     if algorithm not in ALGORITHMS:
         raise PlanningError(f"unknown algorithm {algorithm!r}; use one of {sorted(ALGORITHMS)}")
     t0 = time.perf_counter()
-    grid = GridMap.from_grid(world.grid, neighbourhood)
     keep_out = None
-    if clearance:
+    if clearance and world.boxes is not None:
+        grid = GridMap(_inflated(world), neighbourhood)
+    else:
+        grid = GridMap(world.blocked, neighbourhood)
+    if clearance and world.boxes is None:
         keep_out = (world.metres_to_cells(world.obstacle_centres), world.keep_out_radius / world.cell_size)
         for label, cell in (("start", world.start_cell), ("goal", world.goal_cell)):
             if segment_clearance(np.array([cell, cell], float), *keep_out) < 0:
@@ -133,8 +170,7 @@ def plan(
         raise
     waypoints_m = world.with_altitude(world.cells_to_metres(result.cells))
     waypoints_m[0], waypoints_m[-1] = world.start, world.goal
-    dim = world.dimension
-    min_clearance = segment_clearance(waypoints_m[:, :dim], world.obstacle_centres, world.keep_out_radius)
+    min_clearance = path_clearance(world, waypoints_m)
     return GridPath(
         world=world.name,
         algorithm=algorithm,

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import KDTree
 
+from .boxes import MIN_CELL_M, Boxes, make_boxes
+
 __all__ = ["World", "WorldError", "available_worlds", "data_dir", "load_world", "world_from_dict"]
 
 
@@ -57,6 +59,9 @@ class World:
         lazy_theta_path_cells, astar_path_cells: stored paths (cells).
         notes: remarks of the world file.
         source: where it was loaded from (a built-in name or a file path), for messages.
+        boxes: 3D worlds: the occupied cells as merged boxes, the obstacle model of the
+            optimiser and of every clearance measure (:mod:`jaxtraj.worlds.boxes`, which says why
+            not the file's spheres); ``None`` in 2D, whose obstacles are the file's columns.
     """
 
     name: str
@@ -79,6 +84,15 @@ class World:
     astar_path_cells: np.ndarray
     notes: tuple[str, ...] = ()
     source: str = ""
+    boxes: Boxes | None = None
+
+    @property
+    def blocked(self) -> np.ndarray:
+        """Cells the path planner may not enter, bool ``grid_shape``: the grid's blocked cells and
+        every obstacle cell (random_spheres lists its obstacles only in ``obstacles``)."""
+        blocked = self.grid == 1
+        blocked[tuple(self.obstacle_cells.T)] = True
+        return blocked
 
     def cells_to_metres(self, cells) -> np.ndarray:
         """Metric positions ``c * cell_size + origin`` of cell indices (..., dimension); no half-cell offset."""
@@ -98,8 +112,12 @@ class World:
         return np.asarray(distance), np.asarray(index)
 
     def check_endpoints(self) -> None:
-        """Raise :class:`WorldError` when the start or goal lies within the keep-out radius of an
-        obstacle: no trajectory from or to it can keep the clearance the optimiser imposes."""
+        """Raise :class:`WorldError` when the start or goal of a 2D world lies within the keep-out
+        radius of a column: no trajectory from or to it can keep the clearance the optimiser
+        imposes. (3D worlds relax the boxes next to an endpoint instead, and say so:
+        :mod:`jaxtraj.worlds.boxes`.)"""
+        if self.boxes is not None:
+            return
         distance, nearest = self.nearest_obstacle([self.start, self.goal])
         for label, point, d, k in zip(("start", "goal"), (self.start, self.goal), distance, nearest):
             if d < self.keep_out_radius:
@@ -109,6 +127,27 @@ class World:
                     f"{self.keep_out_radius:.3g} m of the obstacle at cell {self.obstacle_cells[k].tolist()} "
                     f"({d:.3g} m from its centre): no trajectory can start or end there"
                 )
+
+    def endpoint_notes(self) -> list[str]:
+        """One line per endpoint of a 3D world that lies closer to an occupied cell than the UAV's
+        radius, saying which cells are relaxed to its own distance (:mod:`jaxtraj.worlds.boxes`);
+        empty when none is (and in 2D, where such an endpoint is refused)."""
+        if self.boxes is None or not self.boxes.relaxed.any():
+            return []
+        b, notes = self.boxes, []
+        reach = self.safe_radius + 1.5 * np.sqrt(3.0) * self.cell_size
+        for label, point in (("start", self.start), ("goal", self.goal)):
+            own = np.linalg.norm(np.maximum(np.abs(point - b.centres) - b.halves, 0.0), axis=1)
+            mine = b.relaxed & (own < self.safe_radius)
+            if mine.any():
+                k = int(np.argmin(np.where(mine, own, np.inf)))
+                notes.append(
+                    f"{label} {np.round(point, 6).tolist()} lies {own[k]:.3g} m from the occupied cell "
+                    f"{b.lower_cells[k].tolist()}, closer than the UAV radius {self.safe_radius:.3g} m: "
+                    f"{int(mine.sum())} cell(s) next to it keep only the {label}'s own distance "
+                    f"(within {reach:.2f} m of it)"
+                )
+        return notes
 
     def with_altitude(self, points_xy) -> np.ndarray:
         """3D points from metric points of the world's dimension (2D worlds get the flight altitude)."""
@@ -197,6 +236,9 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
         raise WorldError(f"world {where}: 'metric' must be a JSON object, got {type(metric).__name__}")
     cell_size = _number(_get(data, "cell_size_m", where), "cell_size_m", where, positive=True)
     origin = _numbers(_get(data, "origin_m", where), "origin_m", where, dim)
+    if dim == 3 and cell_size < MIN_CELL_M:
+        raise WorldError(f"world {where}: 'cell_size_m' {cell_size} is below {MIN_CELL_M:g} m, the smallest cell of a "
+                         "3D world (the optimiser's smooth distance to the cells is accurate from there)")  # fmt: skip
 
     def cells(key: str, allow_empty: bool = False) -> np.ndarray:
         arr = _integers(_get(data, key, where), key, where)
@@ -284,6 +326,7 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
         astar_path_cells=cells("astar_path"),
         notes=tuple(notes),
         source=where,
+        boxes=None if dim == 2 else make_boxes(obstacle_cells, cell_size, origin, safe, [start, goal]),
     )
     distance, nearest = world.nearest_obstacle([start, goal])
     for label, point, d, k in zip(("start", "goal"), (start, goal), distance, nearest):
