@@ -1,4 +1,4 @@
-"""Matplotlib figures of worlds, paths and trajectories (metres, top view).
+"""Matplotlib figures of worlds, paths and trajectories (metres; top view, and 3D and side views of 3D worlds).
 
 Every function returns a :class:`matplotlib.figure.Figure` and touches no global state: the
 figures are made without :mod:`matplotlib.pyplot`, so importing this module selects no backend
@@ -22,7 +22,7 @@ from .output import save_figure
 from .solution import Solution, dense_times
 from .worlds import World
 
-__all__ = ["draw_world", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_trajectories", "save"]
+__all__ = ["draw_world", "draw_world_3d", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_trajectories", "save"]
 
 
 def save(fig: Figure, out: str | Path) -> Path:
@@ -38,8 +38,31 @@ def _axes(ax: Axes | None, figsize=(6, 6), dpi: int = 120) -> tuple[Figure, Axes
     return fig, fig.subplots()
 
 
-def draw_world(ax, world: World, grid: bool = True) -> None:
-    """Draw blocked cells, obstacles with keep-out circles, start and goal on ``ax`` (x right, y up)."""
+#: the projections of :func:`draw_world`: axis indices (x, y, z) drawn right and up
+VIEWS = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
+
+
+def draw_world(ax, world: World, grid: bool = True, view: str = "xy") -> None:
+    """Draw blocked cells, obstacles with keep-out circles, start and goal on ``ax`` (x right, y up).
+
+    3D worlds: the projection ``view`` (``"xy"`` top, ``"xz"`` or ``"yz"`` side) of their obstacle
+    boxes (:mod:`jaxtraj.worlds.boxes`); ``grid`` does not apply."""
+    if view not in VIEWS or (world.boxes is None and view != "xy"):
+        raise ValueError(f"view must be one of {sorted(VIEWS) if world.boxes is not None else ['xy']}, got {view!r}")
+    if world.boxes is not None:
+        i, j = VIEWS[view]
+        b = world.boxes
+        for centre, half, relaxed in zip(b.centres, b.halves, b.relaxed):
+            ax.add_patch(Rectangle((centre[i] - half[i], centre[j] - half[j]), 2 * half[i], 2 * half[j], zorder=1,
+                                   color="tab:orange" if relaxed else "0.45", alpha=0.35))  # fmt: skip
+        ax.plot(world.start[i], world.start[j], "o", color="tab:green", ms=8, label="start", zorder=5)
+        ax.plot(world.goal[i], world.goal[j], "*", color="tab:purple", ms=12, label="goal", zorder=5)
+        ax.set_xlim(world.position_bounds[i])
+        ax.set_ylim(world.position_bounds[j])
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"{'xyz'[i]} [m]")
+        ax.set_ylabel(f"{'xyz'[j]} [m]")
+        return
     if grid:
         occupied = np.argwhere(world.grid == 1)
         for cell in occupied:
@@ -94,11 +117,39 @@ def plot_path(path, world: World, *, ax: Axes | None = None) -> Figure:
     return fig
 
 
-def _draw_speed(ax, fig, solution: Solution) -> None:
+def _draw_speed(ax, fig, solution: Solution, view: str = "xy") -> None:
+    i, j = VIEWS[view]
     t = dense_times(solution.mesh, solution.break_times, per_interval=10)
     x = solution.state(t)
-    sc = ax.scatter(x[:, 0], x[:, 1], c=np.linalg.norm(x[:, 3:6], axis=1), s=3, cmap="viridis", zorder=3)
+    sc = ax.scatter(x[:, i], x[:, j], c=np.linalg.norm(x[:, 3:6], axis=1), s=3, cmap="viridis", zorder=3)
     fig.colorbar(sc, ax=ax, label="speed [m/s]", shrink=0.7)
+
+
+def draw_world_3d(ax, world: World) -> None:
+    """Draw a 3D world's obstacle boxes (relaxed endpoint cells in orange), start and goal on a 3D axes."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    if world.boxes is None:
+        raise ValueError(f"world {world.name} is 2D; draw it with draw_world")
+    corners = np.array([[(a >> k) & 1 for k in range(3)] for a in range(8)]) * 2.0 - 1.0  # (8, 3) of +-1
+    faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+    b = world.boxes
+    polys, colours = [], []
+    for centre, half, relaxed in zip(b.centres, b.halves, b.relaxed):
+        v = centre + corners * half
+        polys += [v[f] for f in faces]
+        colours += ["tab:orange" if relaxed else "0.6"] * len(faces)
+    ax.add_collection3d(Poly3DCollection(polys, facecolors=colours, edgecolors="0.35", linewidths=0.2, alpha=0.25))
+    ax.scatter(*world.start, color="tab:green", s=40, label="start")
+    ax.scatter(*world.goal, color="tab:purple", marker="*", s=80, label="goal")
+    bounds = world.position_bounds
+    ax.set_xlim(bounds[0])
+    ax.set_ylim(bounds[1])
+    ax.set_zlim(bounds[2])
+    ax.set_box_aspect(tuple(np.diff(bounds, axis=1).ravel()))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
 
 
 def plot_plan(result) -> Figure:
@@ -106,31 +157,18 @@ def plot_plan(result) -> Figure:
     (a) path on the grid, (b) trajectory coloured by speed, (c) collocation nodes with the
     keep-out circles and the closest approach to an obstacle marked, (d) position and velocity
     against time with the speed bounds,
-    (e) controls against their bounds, (f) ``eps_a`` per interval with segment boundaries."""
+    (e) controls against their bounds, (f) ``eps_a`` per interval with segment boundaries.
+    For a 3D world, (a)–(c) are a 3D view of the boxes, path and trajectory, and its top and
+    side projections with the nodes and the closest approach."""
     world, sol, err = result.world, result.solution, result.refinement.error
     fig = Figure(figsize=(17, 10), dpi=100)
-    axes = fig.subplots(2, 3)
-    (a, b, c), (d, e, f) = axes
-    draw_world(a, world)
-    wp = result.path.waypoints_m
-    a.plot(wp[:, 0], wp[:, 1], "-o", color="tab:blue", ms=4, label="Lazy Theta* path", zorder=4)
-    a.set_title("(a) planned path", fontsize=10)
-    a.legend(loc="upper left", fontsize=7)
-    draw_world(b, world, grid=False)
-    _draw_speed(b, fig, sol)
-    b.set_title(f"(b) trajectory, J = {sol.criterion:.4g}, t_f = {sol.tf:.3g} s", fontsize=10)
-    draw_world(c, world, grid=False)
+    if world.boxes is not None:
+        a, b, c = _plot_plan_3d(fig, result)
+        d, e, f = (fig.add_subplot(2, 3, k) for k in (4, 5, 6))
+    else:
+        (a, b, c), (d, e, f) = fig.subplots(2, 3)
+        _plot_plan_2d(fig, result, a, b, c)
     segments = np.repeat(np.arange(sol.mesh.n_segments), np.asarray(sol.mesh.points) - 1)
-    c.scatter(sol.states[:, 0], sol.states[:, 1], s=10, c="k", zorder=4, label="nodes")
-    c.plot(*sol.states[sol.mesh.offsets, :2].T, "s", color="tab:orange", ms=6, zorder=5, label="segment starts")
-    m = result.measures
-    if np.isfinite(m["min_clearance_dense"]):
-        closest = sol.state(m["closest_time"])[0]
-        c.plot(closest[0], closest[1], "x", color="tab:red", ms=11, mew=2.5, zorder=6,
-               label=f"closest approach, clearance {1e3 * m['min_clearance_dense']:.1f} mm")  # fmt: skip
-    c.set_title(f"(c) collocation nodes ({sol.mesh.n_nodes} nodes, {sol.mesh.n_segments} segments, "
-                f"{m['check_rows']} check rows)", fontsize=10)  # fmt: skip
-    c.legend(loc="upper left", fontsize=7)
     t = np.linspace(0, sol.tf, 400)
     x, u = sol.state(t), sol.control(t)
     for i, name in enumerate(("x", "y", "z", "vx", "vy", "vz")):
@@ -168,6 +206,64 @@ def plot_plan(result) -> Figure:
     status = "converged" if result.success else "NOT converged"
     fig.suptitle(f"{world.name}: {result.method.upper()}, guess {result.guess}, {result.init}-segment init ({status})")
     return fig
+
+
+def _closest(ax, result, view: str = "xy") -> None:
+    """Mark the closest approach to an obstacle (:func:`jaxtraj.pipeline.table_measures`) in ``view``."""
+    m = result.measures
+    if np.isfinite(m["min_clearance_dense"]):
+        i, j = VIEWS[view]
+        closest = result.solution.state(m["closest_time"])[0]
+        ax.plot(closest[i], closest[j], "x", color="tab:red", ms=11, mew=2.5, zorder=6,
+                label=f"closest approach, clearance {1e3 * m['min_clearance_dense']:.1f} mm")  # fmt: skip
+
+
+def _plot_plan_2d(fig, result, a, b, c) -> None:
+    """Panels (a)–(c) of :func:`plot_plan` for a 2D world: path, trajectory, nodes (top views)."""
+    world, sol = result.world, result.solution
+    draw_world(a, world)
+    wp = result.path.waypoints_m
+    a.plot(wp[:, 0], wp[:, 1], "-o", color="tab:blue", ms=4, label="Lazy Theta* path", zorder=4)
+    a.set_title("(a) planned path", fontsize=10)
+    a.legend(loc="upper left", fontsize=7)
+    draw_world(b, world, grid=False)
+    _draw_speed(b, fig, sol)
+    b.set_title(f"(b) trajectory, J = {sol.criterion:.4g}, t_f = {sol.tf:.3g} s", fontsize=10)
+    draw_world(c, world, grid=False)
+    c.scatter(sol.states[:, 0], sol.states[:, 1], s=10, c="k", zorder=4, label="nodes")
+    c.plot(*sol.states[sol.mesh.offsets, :2].T, "s", color="tab:orange", ms=6, zorder=5, label="segment starts")
+    _closest(c, result)
+    c.set_title(f"(c) collocation nodes ({sol.mesh.n_nodes} nodes, {sol.mesh.n_segments} segments, "
+                f"{result.measures['check_rows']} check rows)", fontsize=10)  # fmt: skip
+    c.legend(loc="upper left", fontsize=7)
+
+
+def _plot_plan_3d(fig, result):
+    """Panels (a)–(c) of :func:`plot_plan` for a 3D world: a 3D view of the boxes, path and
+    trajectory, and its top (xy) and side (xz) projections with the nodes and the closest approach."""
+    world, sol = result.world, result.solution
+    a = fig.add_subplot(2, 3, 1, projection="3d")
+    draw_world_3d(a, world)
+    wp = result.path.waypoints_m
+    a.plot(*wp.T, "--", color="tab:blue", lw=1, label="Lazy Theta* path")
+    x = sol.state(dense_times(sol.mesh, sol.break_times, per_interval=10))
+    a.plot(*x[:, :3].T, color="k", lw=1.5, label="trajectory")
+    a.set_title(f"(a) J = {sol.criterion:.4g}, t_f = {sol.tf:.3g} s", fontsize=10)
+    a.legend(loc="upper left", fontsize=7)
+    panels = []
+    for k, view, label in ((2, "xy", "(b) top view"), (3, "xz", "(c) side view")):
+        ax = fig.add_subplot(2, 3, k)
+        i, j = VIEWS[view]
+        draw_world(ax, world, view=view)
+        ax.plot(wp[:, i], wp[:, j], "--", color="tab:blue", lw=1, zorder=3)
+        _draw_speed(ax, fig, sol, view)
+        ax.scatter(sol.states[:, i], sol.states[:, j], s=8, c="k", zorder=4, label="nodes")
+        _closest(ax, result, view)
+        ax.set_title(f"{label} ({sol.mesh.n_nodes} nodes, {result.measures['path_rows']} node rows, "
+                     f"{result.measures['check_rows']} check rows)", fontsize=10)  # fmt: skip
+        ax.legend(loc="upper left", fontsize=7)
+        panels.append(ax)
+    return a, panels[0], panels[1]
 
 
 def plot_trajectories(results, *, labels=None, columns: int = 3) -> Figure:

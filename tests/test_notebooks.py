@@ -10,7 +10,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("
 
 
 def test_the_notebooks_are_there_and_stripped():
-    assert {p.name for p in NOTEBOOKS} >= {"quickstart.ipynb", "guess_levels.ipynb"}
+    assert {p.name for p in NOTEBOOKS} >= {"quickstart.ipynb", "guess_levels.ipynb", "worlds_3d.ipynb"}
     for path in NOTEBOOKS:
         for cell in nbformat.read(path, as_version=4).cells:
             if cell.cell_type == "code":
