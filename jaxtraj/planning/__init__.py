@@ -1,11 +1,11 @@
 """Path planning on the worlds' grid maps: A* and Lazy Theta*, optionally clearance-aware.
 
 :func:`plan` is the user-facing call: a world in, a :class:`GridPath` in cells and metres out.
-With ``clearance=True`` every node and every leg keeps the UAV centre at least
-``world.keep_out_radius`` from every obstacle centre (xy distance for columns, xyz for
-spheres), the constraint the optimiser imposes; grid paths without it hug obstacle
-corners (the stored Lazy Theta* paths pass 0.2 m from centres where 0.355–0.425 m is
-required).
+With ``clearance=True`` every node and every leg of a 2D path keeps the UAV centre at least
+``world.keep_out_radius`` from every column centre, the constraint the optimiser imposes; grid
+paths without it hug obstacle corners (the stored Lazy Theta* paths pass 0.2 m from centres
+where 0.355–0.425 m is required). A 3D path with ``clearance=True`` runs through cells whose
+centres keep each obstacle box's required distance (:mod:`jaxtraj.worlds.boxes`).
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def path_clearance(world: World, waypoints_m: np.ndarray) -> float:
 def _inflated(world: World) -> np.ndarray:
     """A 3D world's blocked cells plus every free cell whose centre is closer to an obstacle box than
     the box requires (:func:`jaxtraj.worlds.boxes.clearance`), except the start and goal cells."""
-    blocked = world.blocked.copy()
+    blocked = world.blocked
     free = np.argwhere(~blocked)
     assert world.boxes is not None
     near = free[boxes.clearance(world.boxes, world.cells_to_metres(free))[0] < 0]
