@@ -49,37 +49,32 @@ def draw_world(ax, world: World, grid: bool = True, view: str = "xy") -> None:
     boxes (:mod:`jaxtraj.worlds.boxes`); ``grid`` does not apply."""
     if view not in VIEWS or (world.boxes is None and view != "xy"):
         raise ValueError(f"view must be one of {sorted(VIEWS) if world.boxes is not None else ['xy']}, got {view!r}")
+    i, j = VIEWS[view]
     if world.boxes is not None:
-        i, j = VIEWS[view]
         b = world.boxes
         for centre, half, relaxed in zip(b.centres, b.halves, b.relaxed):
             ax.add_patch(Rectangle((centre[i] - half[i], centre[j] - half[j]), 2 * half[i], 2 * half[j], zorder=1,
                                    color="tab:orange" if relaxed else "0.45", alpha=0.35))  # fmt: skip
-        ax.plot(world.start[i], world.start[j], "o", color="tab:green", ms=8, label="start", zorder=5)
-        ax.plot(world.goal[i], world.goal[j], "*", color="tab:purple", ms=12, label="goal", zorder=5)
-        ax.set_xlim(world.position_bounds[i])
-        ax.set_ylim(world.position_bounds[j])
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"{'xyz'[i]} [m]")
-        ax.set_ylabel(f"{'xyz'[j]} [m]")
-        return
-    if grid:
-        occupied = np.argwhere(world.grid == 1)
-        for cell in occupied:
-            cx, cy = world.cells_to_metres(cell)[:2]
-            half = world.cell_size / 2
-            ax.add_patch(Rectangle((cx - half, cy - half), world.cell_size, world.cell_size, color="0.85", zorder=0))
-    for centre in world.obstacle_centres:
-        ax.add_patch(Circle(centre[:2], world.obstacle_radius, color="0.45", alpha=0.6, zorder=1))
-        ax.add_patch(Circle(centre[:2], world.keep_out_radius, fill=False, ls="--", color="tab:red", lw=0.8, zorder=1))
-    ax.plot(*world.start[:2], "o", color="tab:green", ms=8, label="start", zorder=5)
-    ax.plot(*world.goal[:2], "*", color="tab:purple", ms=12, label="goal", zorder=5)
-    bounds = world.position_bounds
-    ax.set_xlim(bounds[0])
-    ax.set_ylim(bounds[1])
+    else:
+        if grid:
+            occupied = np.argwhere(world.grid == 1)
+            for cell in occupied:
+                cx, cy = world.cells_to_metres(cell)[:2]
+                half = world.cell_size / 2
+                ax.add_patch(
+                    Rectangle((cx - half, cy - half), world.cell_size, world.cell_size, color="0.85", zorder=0)
+                )
+        for centre in world.obstacle_centres:
+            ax.add_patch(Circle(centre[:2], world.obstacle_radius, color="0.45", alpha=0.6, zorder=1))
+            ax.add_patch(Circle(centre[:2], world.keep_out_radius, fill=False, ls="--", color="tab:red", lw=0.8,
+                                zorder=1))  # fmt: skip
+    ax.plot(world.start[i], world.start[j], "o", color="tab:green", ms=8, label="start", zorder=5)
+    ax.plot(world.goal[i], world.goal[j], "*", color="tab:purple", ms=12, label="goal", zorder=5)
+    ax.set_xlim(world.position_bounds[i])
+    ax.set_ylim(world.position_bounds[j])
     ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.set_xlabel(f"{'xyz'[i]} [m]")
+    ax.set_ylabel(f"{'xyz'[j]} [m]")
 
 
 def plot_trajectory_xy(

@@ -256,7 +256,7 @@ def keep_out_excess(world: World, positions) -> np.ndarray:
     out = np.zeros(len(p))
     if world.boxes is not None:
         b = world.boxes
-        point, box, distance = boxes.box_distances(p, b.centres, b.halves, b.required.max() if len(b) else 0.0)
+        point, box, distance = boxes.box_distances(b, p, b.required.max() if len(b) else 0.0)
         np.add.at(out, point, np.maximum(b.required[box] - distance, 0.0))
         return out
     if len(world.obstacle_centres) == 0:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import KDTree
 
-from .boxes import MIN_CELL_M, Boxes, make_boxes
+from .boxes import MIN_CELL_M, Boxes, exact_distance, make_boxes
 
 __all__ = ["World", "WorldError", "available_worlds", "data_dir", "load_world", "world_from_dict"]
 
@@ -137,7 +137,7 @@ class World:
         b, notes = self.boxes, []
         reach = self.safe_radius + 1.5 * np.sqrt(3.0) * self.cell_size
         for label, point in (("start", self.start), ("goal", self.goal)):
-            own = np.linalg.norm(np.maximum(np.abs(point - b.centres) - b.halves, 0.0), axis=1)
+            own = exact_distance(point, b.centres, b.halves)
             mine = b.relaxed & (own < self.safe_radius)
             if mine.any():
                 k = int(np.argmin(np.where(mine, own, np.inf)))

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial import KDTree
@@ -46,6 +47,7 @@ __all__ = [
     "SMOOTHING_M",
     "SMOOTHING_BOUND",
     "box_distances",
+    "exact_distance",
     "clearance",
     "make_boxes",
     "merge_cells",
@@ -86,6 +88,16 @@ class Boxes:
     def __len__(self) -> int:
         return len(self.centres)
 
+    @cached_property
+    def tree(self) -> KDTree:
+        """k-d tree of the box centres (built once per world)."""
+        return KDTree(self.centres.reshape(-1, 3))
+
+    @cached_property
+    def diagonal(self) -> float:
+        """The largest half-diagonal (m): a box within ``d`` of a point has its centre within ``d`` plus this."""
+        return float(np.linalg.norm(self.halves, axis=1).max()) if len(self) else 0.0
+
 
 def merge_cells(cells) -> tuple[np.ndarray, np.ndarray]:
     """Merge integer cells ``(n, d)`` into boxes: runs along the last axis, then runs of equal
@@ -120,30 +132,29 @@ def merge_cells(cells) -> tuple[np.ndarray, np.ndarray]:
     return lower, upper
 
 
-def _exact(points: np.ndarray, centres: np.ndarray, halves: np.ndarray) -> np.ndarray:
-    """Distance (m) from points ``(K, 3)`` to boxes ``(K, 3)`` pairwise (0 inside)."""
-    return np.linalg.norm(np.maximum(np.abs(points - centres) - halves, 0.0), axis=-1)
+def exact_distance(points, centres, halves) -> np.ndarray:
+    """Exact distance (m) from points to boxes, broadcast over ``(..., 3)`` (0 inside a box)."""
+    return np.linalg.norm(np.maximum(np.abs(np.asarray(points) - centres) - halves, 0.0), axis=-1)
 
 
-def box_distances(points, centres, halves, reach) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def box_distances(boxes: Boxes, points, reach) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact distances from points ``(K, 3)`` to every box within ``reach`` (m; scalar or ``(K,)``).
 
-    Returns ``(point, box, distance)``, three ``(P,)`` arrays of the pairs found. A k-d tree of
-    the box centres gives the candidates (centre within ``reach`` plus the largest half-diagonal).
+    Returns ``(point, box, distance)``, three ``(P,)`` arrays of the pairs found. The boxes' k-d
+    tree gives the candidates (centre within ``reach`` plus the largest half-diagonal).
     """
     p = np.atleast_2d(np.asarray(points, dtype=float))[:, :3]
     reach = np.broadcast_to(np.asarray(reach, dtype=float), (len(p),))
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
-    if len(centres) == 0 or len(p) == 0:
+    if len(boxes) == 0 or len(p) == 0:
         return empty
-    diagonal = float(np.linalg.norm(halves, axis=1).max())
-    near = KDTree(centres).query_ball_point(p, reach + diagonal)
+    near = boxes.tree.query_ball_point(p, reach + boxes.diagonal)
     counts = np.fromiter((len(n) for n in near), dtype=np.int64, count=len(p))
     if counts.sum() == 0:
         return empty
     point = np.repeat(np.arange(len(p)), counts)
     box = np.concatenate([np.asarray(n, dtype=np.int64) for n in near if n])
-    distance = _exact(p[point], centres[box], halves[box])
+    distance = exact_distance(p[point], boxes.centres[box], boxes.halves[box])
     keep = distance <= reach[point]
     return point[keep], box[keep], distance[keep]
 
@@ -158,10 +169,10 @@ def clearance(boxes: Boxes, points) -> tuple[np.ndarray, np.ndarray]:
     which = np.full(len(p), -1)
     if len(boxes) == 0:
         return best, which
-    _, nearest = KDTree(boxes.centres).query(p)
-    bound = _exact(p, boxes.centres[nearest], boxes.halves[nearest])
+    _, nearest = boxes.tree.query(p)
+    bound = exact_distance(p, boxes.centres[nearest], boxes.halves[nearest])
     # d_j - req_j >= d_j - max(req), so a box farther than bound + max(req) cannot be the smallest
-    point, box, distance = box_distances(p, boxes.centres, boxes.halves, bound + boxes.required.max() * (1 + 1e-12))
+    point, box, distance = box_distances(boxes, p, bound + boxes.required.max() * (1 + 1e-12))
     gap = distance - boxes.required[box]
     order = np.lexsort((gap, point))
     first = np.unique(point[order], return_index=True)[1]
@@ -181,7 +192,7 @@ def make_boxes(cells, cell_size: float, origin, safe_radius: float, endpoints) -
     half = np.full(3, cell_size / 2)
     ends = np.asarray(endpoints, dtype=float).reshape(-1, 3)
     centres = cells * cell_size + origin
-    to_ends = np.stack([_exact(e[None], centres, half[None]) for e in ends]) if len(cells) else np.zeros((len(ends), 0))
+    to_ends = exact_distance(ends[:, None], centres[None], half)  # (endpoints, cells)
     near = to_ends.min(axis=0) < safe_radius + SMOOTHING_BOUND
     merged_lower, merged_upper = merge_cells(cells[~near])
     own = np.minimum(to_ends[:, near].min(axis=0), safe_radius)  # the endpoints' own distances
