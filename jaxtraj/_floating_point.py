@@ -1,4 +1,5 @@
-"""One floating-point path on every x86-64 CPU with AVX2: the kernels are pinned before they load.
+"""One floating-point path on every x86-64 CPU with AVX2 and any core count: the kernels and the
+BLAS thread count are pinned before they load.
 
 Two libraries pick their kernels by the CPU they run on. OpenBLAS (bundled with cyipopt's
 MUMPS and with NumPy) chooses among per-microarchitecture kernels at load time, and XLA
@@ -7,10 +8,19 @@ therefore round differently, IPOPT's iterates drift apart, and a solve near a br
 end differently. The project measured exactly that: random_columns from the simple guess ended
 ok on an EPYC and at ``max_iterations`` on a Xeon.
 
+A third choice is the machine's core count: OpenBLAS splits its work over as many threads as
+there are cores, and the split changes the summation order. Measured on a generated column
+field (PSEM, orientation guess, 8 refinement iterations): with one BLAS thread and with two,
+``J`` and ``t_f`` differed in the 15th digit. So a 2-core and a 16-core machine, or a serial
+study and its single-threaded Dask workers, would not give the same bits.
+
 Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless already set:
 
-* ``OPENBLAS_CORETYPE=Haswell``: the AVX2 + FMA kernels, on every CPU that has both;
-* ``XLA_FLAGS += --xla_cpu_max_isa=AVX2``: XLA targets no wider ISA.
+* ``OPENBLAS_CORETYPE=Haswell``: the AVX2 + FMA kernels, on every x86-64 CPU that has both;
+* ``XLA_FLAGS += --xla_cpu_max_isa=AVX2``: XLA targets no wider ISA (x86-64);
+* ``OPENBLAS_NUM_THREADS=1`` (every CPU): one BLAS thread, whatever the core count. Our
+  matrices are small (per-node blocks, MUMPS fronts of a few hundred rows): on 2 cores a plan
+  took the same time within the machine's noise with one thread as with two.
 
 This does not make a fragile solve robust (the refinement loop's aids do that, see
 :mod:`jaxtraj.refinement`); it is meant to make a result the same bits on other CPUs of the family
@@ -28,7 +38,7 @@ import platform
 __all__ = ["pin_floating_point", "PINNED"]
 
 #: what :func:`pin_floating_point` sets (variable -> value)
-PINNED = {"OPENBLAS_CORETYPE": "Haswell", "XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
+PINNED = {"OPENBLAS_CORETYPE": "Haswell", "XLA_FLAGS": "--xla_cpu_max_isa=AVX2", "OPENBLAS_NUM_THREADS": "1"}
 
 
 def _cpu_flags() -> set[str]:
@@ -45,9 +55,13 @@ def _cpu_flags() -> set[str]:
 def pin_floating_point(environ=os.environ) -> dict[str, str]:
     """Set :data:`PINNED` in ``environ`` where the CPU allows and the user has not chosen;
     returns what was set."""
-    if environ.get("JAXTRAJ_NATIVE_FP") == "1" or platform.machine().lower() not in ("x86_64", "amd64"):
+    if environ.get("JAXTRAJ_NATIVE_FP") == "1":
         return {}
     done = {}
+    if "OPENBLAS_NUM_THREADS" not in environ:
+        environ["OPENBLAS_NUM_THREADS"] = done["OPENBLAS_NUM_THREADS"] = PINNED["OPENBLAS_NUM_THREADS"]
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return done
     if "OPENBLAS_CORETYPE" not in environ and {"avx2", "fma"} <= _cpu_flags():
         environ["OPENBLAS_CORETYPE"] = done["OPENBLAS_CORETYPE"] = PINNED["OPENBLAS_CORETYPE"]
     flags = environ.get("XLA_FLAGS", "")

@@ -1,9 +1,9 @@
 """Shared fixtures. Importing jaxtraj enables float64 before any test builds arrays."""
 
+import jaxtraj  # noqa: F401, I001  (first: it pins the BLAS kernels and threads before NumPy loads them)
+
 import numpy as np
 import pytest
-
-import jaxtraj  # noqa: F401
 
 
 @pytest.fixture
