@@ -75,7 +75,7 @@ from . import _interrupt, chebyshev
 from .checks import CheckPoints, DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
 from .error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
 from .guess import Guess, resolve_guess
-from .ipopt import IpoptIterate
+from .ipopt import DEFAULT_OPTIONS, IpoptIterate
 from .mesh import Mesh
 from .ocp import OCP
 from .results import StopReason
@@ -113,6 +113,11 @@ class RefinementSettings:
         min_points, max_points: points per segment.
         max_iterations: NLP solves at most.
         time_limit_s: wall-clock budget of the loop (also passed to IPOPT as ``max_wall_time``).
+            Where it ends a run depends on the machine's speed.
+        ipopt_budget: IPOPT iterations of all the loop's solves together (``None``: no budget);
+            each solve gets what is left as ``max_iter`` (at most its own), and the loop stops
+            with ``ipopt_budget`` once it is spent. Unlike the wall clock, it ends a run at the
+            same iterate on every machine, so a study capped by it gives the same rows anywhere.
         n_simpson: Simpson sub-intervals of the error evaluator.
         dense_per_interval: samples per node interval of the dense path-constraint check.
         path_tolerance: largest path-row excess (constraint units) the stop rule accepts on the
@@ -138,6 +143,7 @@ class RefinementSettings:
     max_points: int = 500
     max_iterations: int = 10
     time_limit_s: float = math.inf
+    ipopt_budget: int | None = None
     n_simpson: int = SIMPSON_INTERVALS
     dense_per_interval: int = 50
     path_tolerance: float = 1e-3
@@ -160,6 +166,8 @@ class RefinementSettings:
             raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
         if not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
+        if self.ipopt_budget is not None and (int(self.ipopt_budget) != self.ipopt_budget or self.ipopt_budget < 1):
+            raise ValueError(f"ipopt_budget must be a positive integer or None, got {self.ipopt_budget!r}")
         if self.dense_per_interval < 2:
             raise ValueError(f"dense_per_interval must be >= 2, got {self.dense_per_interval}")
         if not (math.isfinite(self.path_tolerance) and self.path_tolerance > 0):
@@ -290,7 +298,8 @@ class Refinement:
         stop_reason: a :class:`~jaxtraj.results.StopReason`: ``TOLERANCE`` (all three stop
             conditions met), ``COLLISION`` (converged within the error tolerance, but a path row
             is exceeded between the nodes and no check row can fix it), ``MAX_ITERATIONS``,
-            ``TIME_LIMIT``, ``MAX_POINTS`` (no segment can be refined further) or
+            ``TIME_LIMIT``, ``IPOPT_BUDGET`` (``settings.ipopt_budget`` spent), ``MAX_POINTS`` (no
+            segment can be refined further) or
             ``INTERRUPTED`` (a stop was requested: Ctrl-C, :mod:`jaxtraj._interrupt`).
         success: the last solve converged, the tolerance is met and the dense check passed.
     """
@@ -349,6 +358,9 @@ def refine(
         opts = dict(options or {})
         if math.isfinite(remaining):
             opts["max_wall_time"] = max(remaining, 1e-3)
+        if settings.ipopt_budget is not None:
+            left = settings.ipopt_budget - sum(r.nlp_iterations for r in history)
+            opts["max_iter"] = min(left, int(opts.get("max_iter", DEFAULT_OPTIONS["max_iter"])))
         guess = resolve_guess(problem, guess)
         node_rows, checks = _path_rows(problem, mesh, guess, required, active, settings, first=previous is None)
         warm = previous if settings.dual_warm_start else None
@@ -395,6 +407,9 @@ def refine(
         required, active = grown, grown_active
         if time.perf_counter() - start >= settings.time_limit_s:
             stop_reason = StopReason.TIME_LIMIT
+            break
+        if settings.ipopt_budget is not None and sum(r.nlp_iterations for r in history) >= settings.ipopt_budget:
+            stop_reason = StopReason.IPOPT_BUDGET
             break
         if it == settings.max_iterations - 1:
             break

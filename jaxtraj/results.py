@@ -27,6 +27,8 @@ class StopReason(StrEnum):
     MAX_ITERATIONS = "max_iterations"
     #: refinement: the wall-clock budget ran out
     TIME_LIMIT = "time_limit"
+    #: refinement: the IPOPT iteration budget of the loop is spent (a deterministic cap)
+    IPOPT_BUDGET = "ipopt_budget"
     #: refinement: no segment above tolerance can be refined further
     MAX_POINTS = "max_points"
     #: a stop was requested (Ctrl-C, :mod:`jaxtraj._interrupt`)
@@ -48,6 +50,7 @@ _MESSAGES = {
     StopReason.NOT_CONVERGED: "NOT CONVERGED",
     StopReason.MAX_ITERATIONS: "FAILED (iteration limit reached)",
     StopReason.TIME_LIMIT: "FAILED (time limit reached)",
+    StopReason.IPOPT_BUDGET: "FAILED (IPOPT iteration budget spent)",
     StopReason.MAX_POINTS: "FAILED (no segment can be refined further)",
     StopReason.INTERRUPTED: "INTERRUPTED",
 }

@@ -162,6 +162,20 @@ def test_refinement_stops_at_max_iterations_and_says_so(simple2):
     assert [r.points for r in result.refinement.history] == [(15,), (18,)]
 
 
+def test_ipopt_budget_caps_the_loop_at_the_same_iterate(simple2):
+    """A budget of IPOPT iterations over the whole loop: the solves together use exactly the
+    budget, the stop says so, and a second run ends at the same point, bit for bit."""
+    settings = RefinementSettings(ipopt_budget=60)
+    runs = [plan_trajectory(simple2, method="psm", guess="position", settings=settings) for _ in range(2)]
+    for result in runs:
+        assert result.refinement.stop_reason == "ipopt_budget" and not result.success
+        assert sum(r.nlp_iterations for r in result.refinement.history) == 60
+    a, b = (r.solution for r in runs)
+    assert np.array_equal(a.states, b.states) and a.objective == b.objective
+    with pytest.raises(ValueError, match="ipopt_budget must be a positive integer"):
+        RefinementSettings(ipopt_budget=0)
+
+
 def test_bad_pipeline_arguments(simple2):
     with pytest.raises(ValueError, match="PSM solves a single segment"):
         plan_trajectory(simple2, method="psm", guess="position", init="multi")
