@@ -18,7 +18,7 @@ from scipy.spatial import KDTree
 
 from .boxes import MIN_CELL_M, Boxes, exact_distance, make_boxes
 
-__all__ = ["World", "WorldError", "available_worlds", "data_dir", "load_world", "world_from_dict"]
+__all__ = ["World", "WorldError", "available_worlds", "data_dir", "load_world", "read_world", "world_from_dict"]
 
 
 #: the grid's values: free, blocked, start marker (free), goal marker (free)
@@ -338,11 +338,12 @@ def world_from_dict(data: dict, where: str = "<dict>") -> World:
     return world
 
 
-def load_world(name_or_path: str | Path) -> World:
-    """Load a built-in world by name (see :func:`available_worlds`) or a JSON file by path.
+def read_world(name_or_path: str | Path) -> tuple[dict, str]:
+    """The JSON content of a built-in world (by name, see :func:`available_worlds`) or a file (by
+    path), unchecked, and where it is from (for messages); :func:`load_world` checks it.
 
     Raises:
-        WorldError: unknown name, unreadable file, or malformed content (naming the field).
+        WorldError: unknown name, unreadable file, or not JSON.
     """
     text = str(name_or_path)
     if text in available_worlds():
@@ -356,7 +357,7 @@ def load_world(name_or_path: str | Path) -> World:
             )
         source, where = path, str(path)
     try:
-        data = json.loads(source.read_bytes().decode("utf-8"))
+        return json.loads(source.read_bytes().decode("utf-8")), where
     except UnicodeDecodeError as exc:
         raise WorldError(f"world {where}: not UTF-8 text (byte {exc.start}); a world file is JSON") from None
     except OSError as exc:
@@ -365,4 +366,12 @@ def load_world(name_or_path: str | Path) -> World:
         raise WorldError(f"world {where}: invalid JSON ({exc})") from None
     except RecursionError:
         raise WorldError(f"world {where}: invalid JSON (nested too deeply)") from None
-    return world_from_dict(data, where)
+
+
+def load_world(name_or_path: str | Path) -> World:
+    """Load a built-in world by name (see :func:`available_worlds`) or a JSON file by path.
+
+    Raises:
+        WorldError: unknown name, unreadable file, or malformed content (naming the field).
+    """
+    return world_from_dict(*read_world(name_or_path))
