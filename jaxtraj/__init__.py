@@ -54,6 +54,9 @@ _EXPORTS = {
     "World": "worlds",
     "available_worlds": "worlds",
     "load_world": "worlds",
+    "generate_world": "worlds.generate",
+    "run_study": "execution",
+    "summarise": "summary",
 }
 
 __all__ = [
@@ -80,19 +83,23 @@ __all__ = [
     "dense_times",
     "discretisation_error",
     "enable_compilation_cache",
+    "generate_world",
     "load_world",
     "make_guess",
     "path_guess",
     "plan_trajectory",
     "refine",
+    "run_study",
     "simple_guess",
     "solve",
+    "summarise",
     "uav_problem",
 ]  # == sorted(_EXPORTS); tests/test_api.py checks it
 if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ loads them on first use
     from .cache import enable_compilation_cache
     from .checks import CheckPoints, dense_check
     from .error import ErrorReport, discretisation_error
+    from .execution import run_study
     from .guess import Guess, constrain, simple_guess
     from .guess_spec import GuessSpec
     from .ipopt import IpoptIterate, OptionError
@@ -105,8 +112,10 @@ if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ load
     from .results import StopReason
     from .solution import Solution, dense_times
     from .solver import solve
+    from .summary import summarise
     from .uav import uav_problem
     from .worlds import World, available_worlds, load_world
+    from .worlds.generate import generate_world
 
 __version__ = "0.1.0"
 

@@ -1,4 +1,4 @@
-"""Command line: ``jaxtraj worlds | path | solve | plan | levels`` (also ``python -m jaxtraj``).
+"""Command line: ``jaxtraj worlds [generate] | path | solve | plan | levels | study`` (also ``python -m jaxtraj``).
 
 Exit status, the same for every command:
 
@@ -12,6 +12,10 @@ Exit status, the same for every command:
 * **3** internal error: one line, and ``--debug`` shows the traceback;
 * **130** interrupted (Ctrl-C): one line; with ``--json`` / ``--csv`` what was finished is
   written, marked ``"stop_reason": "interrupted"``. No partial file is ever left.
+
+``study`` measures how often plans succeed, so its 0 means that every run of the grid finished
+and is a row of its tables, failed plans included (the success rate is the answer); 130 that
+it was interrupted, and the same command resumes it.
 
 ``plan`` and ``levels`` have a default wall-clock cap (``--time-limit``), reported as the stop
 reason ``time_limit``. Unless ``--quiet``, a long IPOPT solve shows its iteration and objective
@@ -48,6 +52,8 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 
 PLAN_TIME_LIMIT_S = 600.0
 #: default wall-clock cap of each ``levels`` run (s)
 LEVELS_TIME_LIMIT_S = 30.0
+#: default IPOPT iteration budget of each ``study`` run (its deterministic cap), and its wall-clock safety net (s)
+STUDY_IPOPT_BUDGET, STUDY_TIME_LIMIT_S = 400, 600.0
 
 
 class _UsageError(ValueError):
@@ -116,7 +122,52 @@ def _parser() -> argparse.ArgumentParser:
                      epilog="exit status: 0 success, 1 ran but did not succeed, 2 bad input, 3 internal error, "
                             "130 interrupted")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    sub.add_parser("worlds", help="list the built-in worlds", parents=[common])
+    worlds = sub.add_parser("worlds", help="list the built-in worlds, or generate new ones", parents=[common])
+    worlds_sub = worlds.add_subparsers(dest="worlds_command", parser_class=_Parser)
+    gen = worlds_sub.add_parser("generate", help="seeded random worlds in the paper's format", parents=[common])
+    gen.add_argument("--family", required=True, help="columns, maze (2D) or spheres (3D)")
+    gen.add_argument("--seeds", default="0", help="one seed, or START:STOP (default 0)")
+    gen.add_argument("--size", type=_integer(1), help="cells per side (default per family)")
+    gen.add_argument("--density", type=_number("non-negative"), help="occupied fraction (maze: walls knocked out)")
+    gen.add_argument("--out", type=Path, required=True, help="a .json file (one seed) or a directory")
+
+    st = sub.add_parser("study", help="a suite of worlds x guess levels x methods, serially or on Dask",
+                        parents=[common])  # fmt: skip
+    which = st.add_mutually_exclusive_group(required=True)
+    which.add_argument("--suite", help="generated suite: columns, dense-columns, maze or spheres")
+    which.add_argument("--worlds", nargs="+", help="built-in world names or world JSON files")
+    st.add_argument("--seeds", help="seeds of the suite's worlds, START:STOP (default 0:10)")
+    st.add_argument(
+        "--levels",
+        nargs="+",
+        default=["position", "orientation", "angular_rate+control"],
+        help="guess levels, LEVEL or LEVEL+control (default: position orientation angular_rate+control)",
+    )
+    st.add_argument("--methods", nargs="+", default=["psm", "psem"], choices=("psm", "psem"))
+    st.add_argument("--inits", nargs="+", default=["single"], choices=("single", "multi"),
+                    help="initialisations (multi pairs with PSEM only)")  # fmt: skip
+    st.add_argument("--raw", action="store_true", help="do not clip the guesses into the bounds and boundary values")
+    st.add_argument("--ipopt-budget", type=_integer(1), default=STUDY_IPOPT_BUDGET, metavar="N",
+                    help=f"IPOPT iterations per run, all its solves together (default {STUDY_IPOPT_BUDGET}): "
+                         "a cap that ends a run at the same iterate on any machine")  # fmt: skip
+    st.add_argument("--time-limit", type=_number("limit"), default=STUDY_TIME_LIMIT_S,
+                    help=f"wall-clock cap per run, a safety net (s, default {STUDY_TIME_LIMIT_S:g})")  # fmt: skip
+    _add_problem_options(st)
+    st.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="output directory: runs.jsonl (streamed, resumable), runs.csv, summary.csv/.md, study.png",
+    )
+    run_on = st.add_mutually_exclusive_group()
+    run_on.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786) instead of a LocalCluster"
+    )
+    run_on.add_argument("--serial", action="store_true", help="run in this process, one run after another")
+    st.add_argument("--workers", type=_integer(1), help="LocalCluster worker processes (default: one per core)")
+    st.add_argument("--cache-dir", type=Path, help="the workers' persistent compilation cache (default: jaxtraj's)")
+    st.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
+    st.add_argument("--quiet", action="store_true", help="no progress bar")
 
     path = sub.add_parser("path", help="plan a grid path (Lazy Theta* or A*)", parents=[common])
     path.add_argument("--world", required=True, help=world_help)
@@ -553,6 +604,8 @@ def _path(args, ready: Callable[[], None]) -> int:
 def _worlds(args, ready: Callable[[], None]) -> int:
     from .worlds import available_worlds, load_world
 
+    if args.worlds_command == "generate":
+        return _generate(args, ready)
     ready()
     for name in available_worlds():
         w = load_world(name)
@@ -563,7 +616,96 @@ def _worlds(args, ready: Callable[[], None]) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"worlds": _worlds, "path": _path, "plan": _plan, "levels": _levels, "solve": _solve}
+def _generate(args, ready: Callable[[], None]) -> int:
+    from .output import check_writable
+    from .worlds.generate import generate_world, parse_seeds, write_world
+
+    seeds = parse_seeds(args.seeds)
+    one_file = len(seeds) == 1 and args.out.suffix == ".json"
+    if not one_file and args.out.suffix == ".json":
+        raise _UsageError(f"--out {args.out}: several seeds need a directory, not a .json file")
+    generate_world(args.family, seed=seeds[0], size=args.size, density=args.density)  # bad options: fail now
+    check_writable(args.out if one_file else args.out / ".probe.json", "--out")
+    ready()
+    for seed in seeds:
+        content = generate_world(args.family, seed=seed, size=args.size, density=args.density)
+        target = write_world(content, args.out if one_file else args.out / f"{content['name']}.json")
+        print(f"wrote {target}: {content['dimension']}D, {content['n_obstacles']} obstacles, "
+              f"start {content['start']}, goal {content['goal']}")  # fmt: skip
+    return EXIT_OK
+
+
+def _study(args, ready: Callable[[], None]) -> int:
+    from .worlds import WorldError, read_world, world_from_dict
+
+    for spec in args.levels:
+        GuessSpec.parse(spec)
+    if "multi" in args.inits and "psem" not in args.methods:
+        raise _UsageError("PSM solves a single segment: --inits multi needs --methods psem")
+    if args.worlds and args.seeds:
+        raise _UsageError("--seeds selects the worlds of a --suite; --worlds names them")
+    if args.workers and (args.serial or args.scheduler):
+        raise _UsageError("--workers sizes the LocalCluster; it does not apply with --serial or --scheduler")
+    if args.cache_dir and args.no_cache:
+        raise _UsageError("--cache-dir and --no-cache contradict each other")
+    if args.worlds:
+        worlds = {}
+        for name in args.worlds:
+            content, where = read_world(name)
+            world = world_from_dict(content, where)
+            world.check_endpoints()
+            if world.name in worlds:
+                raise WorldError(f"two worlds are named {world.name!r}")
+            worlds[world.name] = content
+    else:
+        from .worlds.generate import SUITES, parse_seeds, suite_worlds
+
+        if args.suite not in SUITES:
+            raise _UsageError(f"unknown suite {args.suite!r}; use one of {sorted(SUITES)}")
+        worlds = suite_worlds(args.suite, parse_seeds(args.seeds or "0:10"))
+    from .execution import RUN_COLUMNS, dask_available, run_study
+    from .refinement import RefinementSettings
+    from .study import Config
+    from .summary import write_tables
+
+    if args.out.exists() and not args.out.is_dir():
+        raise _UsageError(f"--out {args.out}: is a file; a study writes a directory")
+    scheduler = "serial" if args.serial else (args.scheduler or "local")
+    if scheduler != "serial" and not dask_available():
+        if args.scheduler:
+            raise _UsageError("--scheduler needs dask.distributed: pip install -e '.[scale]'")
+        print("note: dask.distributed is not installed (pip install -e '.[scale]'): running serially",
+              file=sys.stderr)  # fmt: skip
+        scheduler = "serial"
+    configs = [Config(world=w, init=i, level=lv, constraints=not args.raw, method=m)
+               for w in worlds for lv in args.levels for i in args.inits for m in args.methods
+               if not (m == "psm" and i == "multi")]  # fmt: skip
+    settings = RefinementSettings(time_limit_s=args.time_limit, ipopt_budget=args.ipopt_budget)
+    ready()
+    where = "this process" if scheduler == "serial" else scheduler if args.scheduler else "a LocalCluster"
+    print(f"study: {len(worlds)} worlds x {len(configs) // len(worlds)} configurations = {len(configs)} runs "
+          f"on {where}; rows stream to {args.out / 'runs.jsonl'}", flush=True)  # fmt: skip
+    rows = run_study(configs, worlds, out=args.out, settings=settings, time_weight=args.time_weight,
+                     scheduler=scheduler, workers=args.workers,
+                     cache_dir=False if args.no_cache else args.cache_dir, progress=not args.quiet)  # fmt: skip
+    summary, paths = write_tables(args.out, rows, RUN_COLUMNS)
+    if rows:
+        from .plot import plot_study, save
+
+        paths.append(save(plot_study(summary, rows), args.out / "study.png"))
+    from .study import markdown_table
+    from .summary import SUMMARY_COLUMNS
+
+    print(markdown_table(summary, SUMMARY_COLUMNS))
+    print("wrote " + ", ".join(map(str, paths)))
+    if len(rows) < len(configs):
+        print(f"jaxtraj: interrupted: {len(rows)} of {len(configs)} runs finished; run the same command again "
+              "to resume", file=sys.stderr)  # fmt: skip
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+COMMANDS = {"study": _study, "worlds": _worlds, "path": _path, "plan": _plan, "levels": _levels, "solve": _solve}
 
 
 def _one_line(exc: BaseException) -> str:
@@ -589,7 +731,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if _interrupt.requested():  # a Ctrl-C during the checks (or JAX's import): stop here
             raise KeyboardInterrupt
         started[0] = True
-        if args.command in ("solve", "plan", "levels") and not args.no_cache:
+        if args.command in ("solve", "plan", "levels", "study") and not args.no_cache:
             from .cache import enable_compilation_cache
 
             enable_compilation_cache()

@@ -22,7 +22,8 @@ from .output import save_figure
 from .solution import Solution, dense_times
 from .worlds import World
 
-__all__ = ["draw_world", "draw_world_3d", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_trajectories", "save"]
+__all__ = ["draw_world", "draw_world_3d", "plot_path", "plot_trajectory_xy", "plot_plan", "plot_study",
+           "plot_trajectories", "save"]  # fmt: skip
 
 
 def save(fig: Figure, out: str | Path) -> Path:
@@ -285,4 +286,44 @@ def plot_trajectories(results, *, labels=None, columns: int = 3) -> Figure:
         )
     for ax in list(axes.flat)[len(results) :]:
         ax.axis("off")
+    return fig
+
+
+def plot_study(summary, rows) -> Figure:
+    """A study's figure: success rate per guess level with its 95 % interval, and the wall time
+    of every run per guess level (box plots, log scale), one colour per method.
+
+    Args:
+        summary: :func:`jaxtraj.summary.summarise` rows.
+        rows: the runs (the tidy table's rows) the summary was made of.
+    """
+    levels = list(dict.fromkeys(s["level"] for s in summary))
+    methods = list(dict.fromkeys(s["method"] for s in summary))
+    fig = Figure(figsize=(11, 4.2), dpi=110)
+    rate_ax, time_ax = fig.subplots(1, 2)
+    width = 0.8 / len(methods)
+    for k, method in enumerate(methods):
+        colour = f"C{k}"
+        x = np.arange(len(levels)) + (k - (len(methods) - 1) / 2) * width
+        stats = [next((s for s in summary if s["level"] == lv and s["method"] == method), None) for lv in levels]
+        rate = np.array([s["success_rate"] if s else np.nan for s in stats])
+        low = np.array([s["success_low"] if s else np.nan for s in stats])
+        high = np.array([s["success_high"] if s else np.nan for s in stats])
+        rate_ax.errorbar(x, 100 * rate, yerr=100 * np.vstack([rate - low, high - rate]), fmt="o", color=colour,
+                         capsize=4, label=method)  # fmt: skip
+        times = [[r["total_s"] for r in rows if r["level"] == lv and r["method"] == method
+                  and np.isfinite(r["total_s"])] for lv in levels]  # fmt: skip
+        boxes = time_ax.boxplot(times, positions=x, widths=0.8 * width, patch_artist=True, manage_ticks=False,
+                                medianprops={"color": "black"})  # fmt: skip
+        for patch in boxes["boxes"]:
+            patch.set(facecolor=colour, alpha=0.4)
+        time_ax.plot([], [], "s", color=colour, alpha=0.6, label=method)
+    runs = max((s["runs"] for s in summary), default=0)
+    for ax in (rate_ax, time_ax):
+        ax.set_xticks(np.arange(len(levels)), levels, rotation=15, fontsize=8)
+        ax.set_xlim(-0.6, len(levels) - 0.4)
+        ax.legend(fontsize=8)
+    rate_ax.set(ylim=(-5, 105), ylabel="success rate (%)", title=f"success, 95 % Wilson interval ({runs} worlds)")
+    time_ax.set(yscale="log", ylabel="wall time per run (s)", title="time per run (all runs)")
+    fig.tight_layout()
     return fig

@@ -37,6 +37,8 @@ __all__ = [
     "paper_grid",
     "run_config",
     "run_grid",
+    "base_row",
+    "error_status",
     "markdown_table",
     "write_csv",
     "COLUMNS",
@@ -81,12 +83,18 @@ def paper_grid(
     ]
 
 
-def _base_row(config: Config, status: str, total_s: float) -> dict:
-    """The row of ``config`` with ``status`` and ``total_s``; every measure NaN until filled."""
+def base_row(config: Config, status: str, total_s: float) -> dict:
+    """The row of ``config`` with ``status`` and ``total_s``; every measure NaN until filled (a run
+    without a result keeps them NaN)."""
     row: dict[str, Any] = {k: float("nan") for k in COLUMNS}
     row.update(world=config.world, init=config.init, level=config.level, constr="yes" if config.constraints else "no",
                method=config.method.upper(), status=status, total_s=total_s, points="", segments="")  # fmt: skip
     return row
+
+
+def error_status(exc: BaseException) -> str:
+    """The status of a run that raised: ``error: <type>: <message on one line>``."""
+    return f"error: {type(exc).__name__}: {' '.join(str(exc).split())}"
 
 
 def run_config(
@@ -116,10 +124,10 @@ def run_config(
             monitor=monitor,
         )
     except Exception as exc:  # a broken cell must show up in the table, not end the grid
-        return _base_row(config, f"error: {type(exc).__name__}: {exc}", time.perf_counter() - start), None
+        return base_row(config, error_status(exc), time.perf_counter() - start), None
     m, sol = result.measures, result.solution
     row = {
-        **_base_row(config, "ok" if result.success else result.refinement.stop_reason, result.time["total_s"]),
+        **base_row(config, "ok" if result.success else result.refinement.stop_reason, result.time["total_s"]),
         "iterations": result.refinement.iterations,
         "ipopt_iterations": sum(r.nlp_iterations for r in result.refinement.history),
         "criterion": m["criterion"],

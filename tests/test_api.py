@@ -16,6 +16,8 @@ POSITIONAL = {
     jt.path_guess: 3,
     jt.make_guess: 4,
     run_config: 1,
+    jt.run_study: 2,
+    jt.generate_world: 1,
     Config: 0,
 }
 

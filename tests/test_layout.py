@@ -9,7 +9,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxtraj"
 #: guesses, error, refinement, and the helpers they use
 CORE = {"chebyshev", "ocp", "mesh", "kernels", "transcription", "ipopt", "solver", "solution", "guess", "error",
         "refinement", "results", "checks", "warmstart", "cache", "output", "_interrupt"}  # fmt: skip
-DOMAIN = {"uav", "quadrotor", "levels", "pipeline", "study", "plot", "cli", "planning", "worlds"}
+DOMAIN = {"uav", "quadrotor", "levels", "pipeline", "study", "execution", "summary", "plot", "cli", "planning",
+          "worlds"}  # fmt: skip
 
 
 def local_imports(module: str) -> set[str]:
