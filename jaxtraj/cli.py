@@ -624,11 +624,12 @@ def _generate(args, ready: Callable[[], None]) -> int:
     one_file = len(seeds) == 1 and args.out.suffix == ".json"
     if not one_file and args.out.suffix == ".json":
         raise _UsageError(f"--out {args.out}: several seeds need a directory, not a .json file")
-    generate_world(args.family, seed=seeds[0], size=args.size, density=args.density)  # bad options: fail now
+    first = generate_world(args.family, seed=seeds[0], size=args.size, density=args.density)  # bad options: fail now
     check_writable(args.out if one_file else args.out / ".probe.json", "--out")
     ready()
     for seed in seeds:
-        content = generate_world(args.family, seed=seed, size=args.size, density=args.density)
+        content = first if seed == seeds[0] else generate_world(args.family, seed=seed, size=args.size,
+                                                                  density=args.density)  # fmt: skip
         target = write_world(content, args.out if one_file else args.out / f"{content['name']}.json")
         print(f"wrote {target}: {content['dimension']}D, {content['n_obstacles']} obstacles, "
               f"start {content['start']}, goal {content['goal']}")  # fmt: skip
