@@ -6,8 +6,9 @@ content (shipped or generated, :mod:`jaxtraj.worlds.generate`) and runs every ce
 
 * **A task is one run** (:func:`run_task`): the world is built from its content in the worker,
   so a remote worker needs jaxtraj but no files. A run that raises is a row with
-  ``status = "error: ..."`` (:func:`jaxtraj.study.run_config`); a worker that dies is a row
-  ``error: <exception>`` too, and the study goes on. ``settings.time_limit_s`` caps each run.
+  ``status = "error: ..."`` (:func:`jaxtraj.study.run_config`); a task that fails on its worker
+  is a row ``error: <exception>`` too, and the study goes on. ``settings.ipopt_budget`` caps
+  each run at the same iterate on any machine, ``settings.time_limit_s`` by the wall clock.
 * **Streaming and resume.** Each finished row is appended to ``runs.jsonl`` in the output
   directory at once (one JSON object per line, flushed). A later :func:`run_study` on the same
   directory keeps the rows there, except ``interrupted`` ones, and runs only the rest.
@@ -17,9 +18,10 @@ content (shipped or generated, :mod:`jaxtraj.worlds.generate`) and runs every ce
   kernels are pure, so a row does not depend on where or in which order it runs: serially,
   on 2 local workers or on a remote cluster the rows are identical, timings aside (the test
   suite checks it). The exception is a run stopped by its wall-clock cap, whose last iterate
-  depends on the machine's speed.
+  depends on the machine's speed; the IPOPT budget has no such exception.
 * **Workers.** The default ``LocalCluster`` has one single-threaded worker process per core
-  (BLAS and OpenMP pinned to 1 thread: on 2 cores, more threads only spin). Each worker
+  (BLAS and OpenMP pinned to 1 thread, as :mod:`jaxtraj._floating_point` pins BLAS in every
+  jaxtraj process, so that workers and a serial run round alike). Each worker
   compiles the kernels once per problem shape and keeps them for its later runs, and loads
   and fills the persistent compilation cache (``cache_dir``, default
   :func:`jaxtraj.cache.default_cache_dir`; ``False``: none) that all local workers share.
