@@ -33,7 +33,7 @@ from jaxtraj.pipeline import plan_trajectory
 import sys
 if sys.argv[1] != "-": enable_compilation_cache(sys.argv[1])
 t = time.perf_counter()
-r = plan_trajectory(jt.load_world("random_columns"), "psem", "position")
+r = plan_trajectory(jt.load_world("random_columns"), method=jt.PSEM(), guess="position")
 print(time.perf_counter() - t, r.time["compile_s"], r.success)
 """
 

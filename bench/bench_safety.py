@@ -27,6 +27,7 @@ from pathlib import Path
 import jaxtraj as jt
 from jaxtraj.pipeline import plan_trajectory
 from jaxtraj.refinement import RefinementSettings
+from jaxtraj.rules import method_named
 from jaxtraj.study import markdown_table
 
 VARIANTS = {"node-only": (False, 0.05), "checks": (True, 0.05), "checks, rho=0": (True, 0.0)}
@@ -39,7 +40,9 @@ def run(world, method: str, variant: str, repeats: int) -> dict:
     settings = RefinementSettings(check_points=check_points, time_limit_s=120)
     times = []
     for _ in range(repeats):
-        result = plan_trajectory(world, method=method, guess="position", settings=settings, time_weight=rho)
+        result = plan_trajectory(
+            world, method=method_named(method), guess="position", settings=settings, time_weight=rho
+        )
         times.append(result.time["solve_s"])
     history, m = result.refinement.history, result.measures
     return {

@@ -21,6 +21,7 @@ import numpy as np
 
 import jaxtraj as jt
 from jaxtraj.refinement import RefinementSettings
+from jaxtraj.rules import method_named
 from jaxtraj.solution import dense_times
 from jaxtraj.worlds import load_world
 
@@ -41,7 +42,8 @@ def physical_clearance(world, points: np.ndarray) -> float:
 def run(name: str, method: str, guess: str, time_limit: float) -> dict:
     world = load_world(name)
     start = time.perf_counter()
-    result = jt.plan_trajectory(world, method=method, guess=guess, settings=RefinementSettings(time_limit_s=time_limit))
+    settings = RefinementSettings(time_limit_s=time_limit)
+    result = jt.plan_trajectory(world, method=method_named(method), guess=guess, settings=settings)
     wall = time.perf_counter() - start
     sol, history = result.solution, result.refinement.history
     samples = sol.state(dense_times(sol.mesh, sol.break_times, 200))[:, :3]

@@ -47,6 +47,10 @@ _EXPORTS = {
     "Refinement": "refinement",
     "RefinementSettings": "refinement",
     "refine": "refinement",
+    "PSM": "rules",
+    "PSEM": "rules",
+    "AlgebraicPoints": "rules",
+    "PaperPoints": "rules",
     "Solution": "solution",
     "dense_times": "solution",
     "solve": "solver",
@@ -60,6 +64,7 @@ _EXPORTS = {
 }
 
 __all__ = [
+    "AlgebraicPoints",
     "CRAZYFLIE",
     "CheckPoints",
     "Crazyflie",
@@ -71,6 +76,9 @@ __all__ = [
     "Mesh",
     "OCP",
     "OptionError",
+    "PSEM",
+    "PSM",
+    "PaperPoints",
     "PlanResult",
     "Refinement",
     "RefinementSettings",
@@ -110,6 +118,7 @@ if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ load
     from .quadrotor import CRAZYFLIE, Crazyflie
     from .refinement import IterationRecord, Refinement, RefinementSettings, refine
     from .results import StopReason
+    from .rules import PSEM, PSM, AlgebraicPoints, PaperPoints
     from .solution import Solution, dense_times
     from .solver import solve
     from .summary import summarise

@@ -481,14 +481,16 @@ def _plan(args, ready: Callable[[], None]) -> int:
     from .pipeline import check_plan, plan_trajectory
     from .quadrotor import CRAZYFLIE
     from .refinement import RefinementSettings
+    from .rules import method_named, points_rule_named
 
     settings = RefinementSettings(
-        tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit, rule=args.rule,
+        tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit,
         dense_per_interval=args.dense_per_interval, check_points=not args.node_only,
         interval_checks=args.interval_checks, dual_warm_start=not args.no_dual_warm_start,
     )  # fmt: skip
     common: dict[str, Any] = dict(
-        method=args.method, guess=args.guess, init=args.init, control=args.control, settings=settings,
+        method=method_named(args.method, points_rule_named(args.rule)), guess=args.guess, init=args.init,
+        control=args.control, settings=settings,
         options=dict(args.ipopt), time_weight=args.time_weight, retry=args.retry_guess,
     )  # fmt: skip
     check_plan(world, points=None, model=CRAZYFLIE, **common)

@@ -38,8 +38,9 @@ from .mesh import MIN_POINTS, Mesh
 from .ocp import OCP
 from .planning import GridPath, plan
 from .quadrotor import CRAZYFLIE, Crazyflie
-from .refinement import METHODS, IterationRecord, Refinement, RefinementSettings, refine
+from .refinement import IterationRecord, Refinement, RefinementSettings, refine
 from .results import StopReason
+from .rules import PSEM, PSM, MeshRule, check_method
 from .solution import bound_excess, dense_times
 from .transcription import check_size
 from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
@@ -65,8 +66,8 @@ class PlanResult:
 
     Attributes:
         world, path: the scenario and the planned path.
-        method, guess, init: how it was solved (``guess`` is the guess's label, e.g.
-            ``"angular_rate+control+constr"``).
+        method, guess, init: how it was solved (``method`` is the rule's name, ``"psm"`` or
+            ``"psem"``; ``guess`` is the guess's label, e.g. ``"angular_rate+control+constr"``).
         refinement: the refinement loop's outcome (final solution, error, history).
         measures: the paper's table measures (see the module docstring).
         time: ``path_s``, ``guess_s``, ``compile_s``, ``solve_s``, ``total_s`` (s), over every
@@ -134,7 +135,7 @@ def table_measures(refinement: Refinement, world: World) -> dict[str, float]:
 def check_plan(
     world: World,
     *,
-    method: str,
+    method: MeshRule,
     guess: str,
     init: str,
     control: bool,
@@ -149,12 +150,11 @@ def check_plan(
     IPOPT options, the points of the first mesh and the guesses to try (:class:`GuessSpec`
     each), the first one's first. Raises as :func:`plan_trajectory` does before its path search
     (``ValueError`` naming the argument)."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    check_method(method)
     if init not in INITS:
         raise ValueError(f"init must be one of {INITS}, got {init!r}")
-    if method == "psm" and init == "multi":
-        raise ValueError("PSM solves a single segment; use init='single' or method='psem'")
+    if isinstance(method, PSM) and init == "multi":
+        raise ValueError("PSM solves a single segment; use init='single' or method=jaxtraj.PSEM()")
     if points is not None and (
         isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_POINTS
     ):
@@ -171,7 +171,7 @@ def check_plan(
 def plan_trajectory(
     world: World,
     *,
-    method: str = "psem",
+    method: MeshRule = PSEM(),
     guess: str = "position",
     init: str = "single",
     control: bool = False,
@@ -190,7 +190,9 @@ def plan_trajectory(
 
     Args:
         world: the scenario.
-        method: ``"psm"`` (one segment, more points) or ``"psem"`` (segments split).
+        method: the refinement rule (:mod:`jaxtraj.rules`): :class:`~jaxtraj.rules.PSM` (one
+            segment, more points) or :class:`~jaxtraj.rules.PSEM` (segments split), each with
+            its points rule.
         guess: initial-guess level, one of :data:`~jaxtraj.guess_spec.LEVELS`.
         init: ``"single"`` segment or ``"multi"`` (one per path leg; PSEM only).
         control: guess thrust and torque too (see :func:`make_guess`).
@@ -268,4 +270,4 @@ def plan_trajectory(
         "total_s": time.perf_counter() - start,
     }
     measures = table_measures(refinement, world)
-    return PlanResult(world, path, method, first_guess.label, init, refinement, measures, timing, tuple(retries))
+    return PlanResult(world, path, method.name, first_guess.label, init, refinement, measures, timing, tuple(retries))

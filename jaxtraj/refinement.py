@@ -1,19 +1,9 @@
 """Mesh refinement (paper Section III-C): PSM adds points, PSEM splits segments.
 
-Rules, with ``eps`` the tolerance and ``P_k = max(ceil(log_{N_k}(eps_a,max / eps)), 3)``:
-
-* PSM: while ``eps_a,max > eps``, the segment gets more points: ``P_k`` (``rule="paper"``), or
-  (``rule="algebraic"``, the default) as many as an error decaying like ``N^-2`` needs to reach
-  ``eps``, with a 10 % margin: ``N_new = ceil(1.1 N (eps_a,max / eps)^(1/2))``, at least
-  ``N + P_k`` and at most ``2 N``. Where we differ from the paper, and why: near the tolerance
-  ``P_k`` is 3 points whatever the error, and obstacle contacts make the solution only piecewise
-  smooth, so the error falls algebraically (about ``N^-2`` on simple2), not spectrally: the
-  paper's rule stops simple2 at ``eps_a,max = 0.0146`` after 10 iterations (42 points).
-* PSEM: each segment whose ``eps_a,max > eps`` is split at the node of largest deflection
-  ``eps_r,i+1 - eps_r,i`` into two segments of ``max(min_points, ceil(N_k / 2))`` points,
-  if its ``eps_r,max`` exceeds the relative tolerance or ``N_k + P_k`` would pass the maximum;
-  otherwise it gets more points by the same rule as PSM. Segments within tolerance stay as
-  they are.
+The method is a rule object (:mod:`jaxtraj.rules`): :class:`~jaxtraj.rules.PSM` adds points
+to its one segment, :class:`~jaxtraj.rules.PSEM` splits segments or gives them more points, each
+with a points rule (:class:`~jaxtraj.rules.AlgebraicPoints` by default, the paper's
+:class:`~jaxtraj.rules.PaperPoints` beside it).
 
 Each new mesh keeps the previous solution's break times (splits add breaks at the split
 nodes' times), and the previous solution's interpolant is the next initial guess. Its
@@ -71,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _interrupt, chebyshev
+from . import _interrupt
 from .checks import CheckPoints, DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
 from .error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
 from .guess import Guess, resolve_guess
@@ -79,6 +69,7 @@ from .ipopt import DEFAULT_OPTIONS, IpoptIterate
 from .mesh import Mesh
 from .ocp import OCP
 from .results import StopReason
+from .rules import PSEM, MeshRule, check_method
 from .solution import Solution
 from .solver import solve
 
@@ -86,20 +77,14 @@ __all__ = [
     "RefinementSettings",
     "IterationRecord",
     "Refinement",
-    "points_to_add",
-    "new_points",
-    "refine_psm",
-    "refine_psem",
     "refine",
 ]
 
-METHODS = ("psm", "psem")
 #: points every segment gets when a mesh within tolerance fails to converge twice (P_k's minimum)
 MIN_ADDED = 3
 #: places within NEAR x path_tolerance of violating a row get it too (a row only where the
 #: dense check finds a violation moves the violation to the next interval, solve after solve)
 NEAR = 10.0
-RULES = ("algebraic", "paper")
 
 
 @dataclass(frozen=True)
@@ -108,9 +93,8 @@ class RefinementSettings:
 
     Attributes:
         tolerance: ``eps`` on ``eps_a,max``.
-        rule: how many points a segment gets: ``"algebraic"`` or the paper's ``"paper"`` (``P_k``).
-        relative_tolerance: PSEM splits a segment whose ``eps_r,max`` exceeds this.
-        min_points, max_points: points per segment.
+        min_points, max_points: points per segment (a PSEM split gives each half at least
+            ``min_points``; :func:`~jaxtraj.plan_trajectory` starts from ``min_points``).
         max_iterations: NLP solves at most.
         time_limit_s: wall-clock budget of the loop (also passed to IPOPT as ``max_wall_time``).
             Where it ends a run depends on the machine's speed.
@@ -137,8 +121,6 @@ class RefinementSettings:
     """
 
     tolerance: float = 1e-2
-    rule: str = "algebraic"
-    relative_tolerance: float = 2.5
     min_points: int = 15
     max_points: int = 500
     max_iterations: int = 10
@@ -156,10 +138,6 @@ class RefinementSettings:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise ValueError(f"tolerance must be finite and positive, got {self.tolerance}")
-        if self.rule not in RULES:
-            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
-        if not self.relative_tolerance > 1:
-            raise ValueError(f"relative_tolerance must exceed 1, got {self.relative_tolerance}")
         if not 3 <= self.min_points <= self.max_points:
             raise ValueError(f"need 3 <= min_points <= max_points, got {self.min_points}, {self.max_points}")
         if self.max_iterations < 1:
@@ -178,63 +156,6 @@ class RefinementSettings:
             raise ValueError(f"check_margin must be positive, got {self.check_margin}")
         if self.row_margin is not None and not self.row_margin > 0:
             raise ValueError(f"row_margin must be positive, got {self.row_margin}")
-
-
-def points_to_add(n_points: int, abs_max: float, tolerance: float) -> int:
-    """``P_k = max(ceil(log_{N_k}(eps_a,max / eps)), 3)``."""
-    return max(math.ceil(math.log(abs_max / tolerance) / math.log(n_points)), 3)
-
-
-def new_points(n_points: int, abs_max: float, settings: RefinementSettings) -> int:
-    """Points for a segment of ``n_points`` with error ``abs_max`` by ``settings.rule`` (see the
-    module docstring), capped at ``max_points``."""
-    grown = n_points + points_to_add(n_points, abs_max, settings.tolerance)
-    if settings.rule == "algebraic":
-        predicted = math.ceil(1.1 * n_points * math.sqrt(abs_max / settings.tolerance))
-        grown = min(max(predicted, grown), 2 * n_points)
-    return min(grown, settings.max_points)
-
-
-def refine_psm(mesh: Mesh, report: ErrorReport, settings: RefinementSettings) -> Mesh | None:
-    """One PSM step: :func:`new_points` points; ``None`` if already at ``max_points``."""
-    n = mesh.points[0]
-    if n >= settings.max_points:
-        return None
-    return mesh.with_segments([new_points(n, report.abs_max, settings)], [1.0])
-
-
-def refine_psem(mesh: Mesh, report: ErrorReport, break_times: np.ndarray, settings: RefinementSettings) -> Mesh | None:
-    """One PSEM step on a solution with segment boundaries ``break_times`` ``(S + 1,)``.
-
-    Returns ``None`` when no segment above tolerance can be refined (all at ``max_points``
-    and too short to split).
-    """
-    durations = np.diff(break_times)
-    points: list[int] = []
-    fractions: list[float] = []
-    changed = False
-    for k, n in enumerate(mesh.points):
-        abs_max, rel_max = report.absolute[k].max(), report.relative[k].max()
-        if abs_max <= settings.tolerance:
-            points.append(n)
-            fractions.append(durations[k])
-            continue
-        add = points_to_add(n, abs_max, settings.tolerance)
-        if rel_max > settings.relative_tolerance or n + add > settings.max_points:
-            node = int(np.argmax(report.deflection[k])) + 1  # between intervals node-1 and node
-            share = (chebyshev.nodes(n)[node] + 1.0) / 2.0
-            child = max(settings.min_points, math.ceil(n / 2))
-            points += [child, child]
-            fractions += [durations[k] * share, durations[k] * (1.0 - share)]
-            changed = True
-        elif n < settings.max_points:
-            points.append(new_points(n, abs_max, settings))
-            fractions.append(durations[k])
-            changed = True
-        else:
-            points.append(n)
-            fractions.append(durations[k])
-    return mesh.with_segments(points, fractions) if changed else None
 
 
 @dataclass(frozen=True)
@@ -324,7 +245,7 @@ def refine(
     mesh: Mesh,
     guess: Guess | str,
     *,
-    method: str = "psem",
+    method: MeshRule = PSEM(),
     settings: RefinementSettings = RefinementSettings(),
     options: Mapping[str, Any] | None = None,
     progress: Callable[[int, IterationRecord], None] | None = None,
@@ -336,16 +257,14 @@ def refine(
         problem: the OCP.
         mesh: the first mesh (PSM: one segment).
         guess: first initial guess (a :class:`Guess` or ``"simple"``).
-        method: ``"psm"`` or ``"psem"``.
+        method: the refinement rule, :class:`~jaxtraj.rules.PSM` or :class:`~jaxtraj.rules.PSEM`
+            (with their points rule), or any :class:`~jaxtraj.rules.MeshRule`.
         settings: tolerances and limits.
         options: IPOPT options for every solve.
         progress: called after every iteration with its index and record.
         monitor: called after every IPOPT iteration (:func:`jaxtraj.ipopt.run_ipopt`).
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if method == "psm" and mesh.n_segments != 1:
-        raise ValueError(f"PSM refines a single segment; the mesh has {mesh.n_segments}")
+    check_method(method).check_mesh(mesh)
     start = time.perf_counter()
     history: list[IterationRecord] = []
     required = RequiredRows.empty()
@@ -424,10 +343,15 @@ def refine(
             new_mesh = (
                 None if list(mesh.points) == points else mesh.with_segments(points, np.diff(solution.break_times))
             )
-        elif method == "psm":
-            new_mesh = refine_psm(mesh, report, settings)
         else:
-            new_mesh = refine_psem(mesh, report, solution.break_times, settings)
+            new_mesh = method.refine(
+                mesh,
+                report,
+                solution.break_times,
+                tolerance=settings.tolerance,
+                min_points=settings.min_points,
+                max_points=settings.max_points,
+            )
         if new_mesh is None:
             stop_reason = StopReason.MAX_POINTS
             break

@@ -29,6 +29,7 @@ from .ipopt import IpoptIterate
 from .output import write_text
 from .pipeline import PlanResult, plan_trajectory
 from .refinement import RefinementSettings
+from .rules import method_named
 from .uav import DEFAULT_TIME_WEIGHT
 from .worlds import World, load_world
 
@@ -54,8 +55,10 @@ COLUMNS = (
 
 @dataclass(frozen=True, kw_only=True)
 class Config:
-    """One cell of the grid. ``level`` is a guess spec, ``LEVEL`` or ``LEVEL+control``
-    (:class:`~jaxtraj.guess_spec.GuessSpec`)."""
+    """One cell of the grid, by name, as the tables' columns hold it. ``level`` is a guess spec,
+    ``LEVEL`` or ``LEVEL+control`` (:class:`~jaxtraj.guess_spec.GuessSpec`); ``method`` is
+    ``"psm"`` or ``"psem"``, run as the rule of that name with its default points rule
+    (:func:`jaxtraj.rules.method_named`)."""
 
     world: str
     init: str
@@ -114,7 +117,7 @@ def run_config(
         spec = GuessSpec.parse(config.level)
         result = plan_trajectory(
             world,
-            method=config.method,
+            method=method_named(config.method),
             guess=spec.level,
             init=config.init,
             control=spec.control,

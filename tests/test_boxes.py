@@ -143,7 +143,7 @@ def pillar_world() -> dict:
 @pytest.mark.slow
 def test_pillar_world_is_planned_clear_of_the_boxes_on_the_dense_trajectory():
     world = world_from_dict(pillar_world(), "pillar")
-    result = jt.plan_trajectory(world, method="psm", guess="position", settings=RefinementSettings(time_limit_s=120))
+    result = jt.plan_trajectory(world, method=jt.PSM(), guess="position", settings=RefinementSettings(time_limit_s=120))
     assert result.success, result.refinement.stop_reason
     sol = result.solution
     t = dense_times(sol.mesh, sol.break_times, 200)

@@ -8,6 +8,7 @@ import jaxtraj as jt
 from jaxtraj.checks import RequiredRows, path_excess
 from jaxtraj.pipeline import plan_trajectory
 from jaxtraj.refinement import RefinementSettings, refine
+from jaxtraj.rules import method_named
 from jaxtraj.uav import CLEARANCE_TOLERANCE, clearance
 
 CENTRE = np.array([1.0, -0.05])  # just off the straight line, so that the way round is unique
@@ -54,10 +55,10 @@ def test_crafted_crossing_between_nodes_is_detected_and_fixed():
     assert check.times.size and np.all((check.times > 0.25) & (check.times < 0.75))
 
     settings = RefinementSettings(tolerance=1e-6, check_points=False)
-    stopped = refine(problem, mesh, straight_guess(), method="psm", settings=settings)
+    stopped = refine(problem, mesh, straight_guess(), method=jt.PSM(), settings=settings)
     assert stopped.stop_reason == "collision" and not stopped.success
 
-    fixed = refine(problem, mesh, straight_guess(), method="psm", settings=RefinementSettings(tolerance=1e-6))
+    fixed = refine(problem, mesh, straight_guess(), method=jt.PSM(), settings=RefinementSettings(tolerance=1e-6))
     assert fixed.success and fixed.stop_reason == "tolerance"
     assert fixed.history[-1].check_rows > 0
     assert brute_force_excess(fixed.solution) <= settings.path_tolerance
@@ -114,7 +115,7 @@ def test_stop_rule_never_reports_success_with_a_collision(world_name, method, gu
     world = jt.load_world(world_name)
     for check_points in (False, True):
         settings = RefinementSettings(max_iterations=6, time_limit_s=60, check_points=check_points)
-        result = plan_trajectory(world, method=method, guess=guess, init=init, settings=settings)
+        result = plan_trajectory(world, method=method_named(method), guess=guess, init=init, settings=settings)
         sol = result.solution
         gap = clearance(world, sol.state(jt.dense_times(sol.mesh, sol.break_times, 200))[:, :3]).min()
         if result.success:

@@ -8,7 +8,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxtraj"
 #: the generic CGL solver: problem, mesh, kernels, transcription, IPOPT, solve, solution,
 #: guesses, error, refinement, and the helpers they use
 CORE = {"chebyshev", "ocp", "mesh", "kernels", "transcription", "ipopt", "solver", "solution", "guess", "error",
-        "refinement", "results", "checks", "warmstart", "cache", "output", "_interrupt"}  # fmt: skip
+        "refinement", "rules", "results", "checks", "warmstart", "cache", "output", "_interrupt"}  # fmt: skip
 DOMAIN = {"uav", "quadrotor", "levels", "pipeline", "study", "execution", "summary", "plot", "cli", "planning",
           "worlds"}  # fmt: skip
 

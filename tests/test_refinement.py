@@ -16,7 +16,8 @@ from jaxtraj.cli import main
 from jaxtraj.error import discretisation_error, simpson_weights
 from jaxtraj.kernels import compilation_count
 from jaxtraj.pipeline import plan_trajectory
-from jaxtraj.refinement import RefinementSettings, points_to_add, refine, refine_psem, refine_psm
+from jaxtraj.refinement import RefinementSettings, refine
+from jaxtraj.rules import MeshRule, method_named, points_rule_named, points_to_add
 from jaxtraj.uav import clearance
 
 
@@ -69,22 +70,44 @@ def test_error_converges_to_quadrature():
     assert np.abs(fine - exact).max() < np.abs(coarse - exact).max() / 20
 
 
+def _psm_step(mesh, abs_max, rule=jt.PSM(), max_points=500):
+    report = type("R", (), {"abs_max": abs_max})()
+    return rule.refine(mesh, report, np.array([0.0, 1.0]), tolerance=1e-2, min_points=15, max_points=max_points)
+
+
 def test_psm_rule():
     assert points_to_add(15, 0.02, 1e-2) == 3  # log_15(2) < 1 -> at least 3
     assert points_to_add(15, 1e3, 1e-2) == 5  # ceil(log_15(1e5)) = ceil(4.25)
-    report = type("R", (), {"abs_max": 1e3})()
-    paper = RefinementSettings(rule="paper")
-    assert refine_psm(jt.Mesh.single(15), report, paper).points == (20,)
-    assert refine_psm(jt.Mesh.single(498), report, paper).points == (500,)
-    assert refine_psm(jt.Mesh.single(500), report, paper) is None
+    paper = jt.PSM(rule=jt.PaperPoints())
+    assert _psm_step(jt.Mesh.single(15), 1e3, paper).points == (20,)
+    assert _psm_step(jt.Mesh.single(498), 1e3, paper).points == (500,)
+    assert _psm_step(jt.Mesh.single(500), 1e3, paper) is None
     # the default predicts N for an error ~ N^-2, with 10 % margin, at least N + P_k, at most 2N
-    near = type("R", (), {"abs_max": 0.02})()
-    assert refine_psm(jt.Mesh.single(15), near, RefinementSettings()).points == (math.ceil(1.1 * 15 * 2**0.5),)  # 24
-    assert refine_psm(jt.Mesh.single(15), report, RefinementSettings()).points == (30,)  # capped at 2N
-    barely = type("R", (), {"abs_max": 0.0101})()
-    assert refine_psm(jt.Mesh.single(40), barely, RefinementSettings()).points == (45,)  # ceil(1.1 * 40 * 1.005)
+    assert _psm_step(jt.Mesh.single(15), 0.02).points == (math.ceil(1.1 * 15 * 2**0.5),)  # 24
+    assert _psm_step(jt.Mesh.single(15), 1e3).points == (30,)  # capped at 2N
+    assert _psm_step(jt.Mesh.single(40), 0.0101).points == (45,)  # ceil(1.1 * 40 * 1.005)
+    # the rule's constants are its parameters: error ~ N^-1 and no margin
+    linear = jt.PSM(rule=jt.AlgebraicPoints(order=1.0, margin=1.0, growth=3.0))
+    assert _psm_step(jt.Mesh.single(20), 0.05, linear).points == (60,)  # 20 * 5, capped at 3N
+    assert _psm_step(jt.Mesh.single(20), 0.02, linear).points == (40,)
+
+
+def test_rules_are_objects_and_names_only_name_them():
+    assert method_named("psm") == jt.PSM() and method_named("psem", jt.PaperPoints()) == jt.PSEM(rule=jt.PaperPoints())
+    assert points_rule_named("paper") == jt.PaperPoints() and isinstance(jt.PSEM(), MeshRule)
     with pytest.raises(ValueError, match="rule must be one of"):
-        RefinementSettings(rule="hp")
+        points_rule_named("hp")
+    with pytest.raises(ValueError, match="method must be one of"):
+        method_named("gauss")
+    with pytest.raises(ValueError, match="rule must be a points rule"):
+        jt.PSEM(rule="paper")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="relative_tolerance must exceed 1"):
+        jt.PSEM(relative_tolerance=0.5)
+    for bad in (dict(order=0.0), dict(margin=0.9), dict(growth=1.0), dict(order=math.inf)):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            jt.AlgebraicPoints(**bad)
+    with pytest.raises(ValueError, match="PSM refines a single segment; the mesh has 2"):
+        jt.PSM().check_mesh(jt.Mesh.uniform(2, 15))
 
 
 def crafted_report(absolute):
@@ -95,20 +118,21 @@ def crafted_report(absolute):
 
 
 def test_psem_split_where_the_rule_says():
-    settings = RefinementSettings(tolerance=1e-2, relative_tolerance=2.5, min_points=15, rule="paper")
+    rule = jt.PSEM(rule=jt.PaperPoints(), relative_tolerance=2.5)
     spike = np.full(14, 1e-3)
     spike[9] = 0.5  # interval 9 dominates: eps_r,max = 0.5 / mean >> 2.5; largest jump between intervals 8 and 9
     calm = np.full(14, 5e-3)  # within tolerance: unchanged
     flat = np.full(14, 0.02)  # above tolerance, eps_r = 1: more points
     breaks = np.array([0.0, 1.0, 3.0, 4.0])
-    mesh = refine_psem(jt.Mesh((15, 15, 15)), crafted_report([spike, calm, flat]), breaks, settings)
+    report = crafted_report([spike, calm, flat])
+    mesh = rule.refine(jt.Mesh((15, 15, 15)), report, breaks, tolerance=1e-2, min_points=15, max_points=500)
     node = 9  # deflection index 8 -> node 9
     share = (jt.chebyshev.nodes(15)[node] + 1) / 2
     assert mesh.points == (15, 15, 15, 18)
     np.testing.assert_allclose(np.array(mesh.fractions) * 4.0, [share, 1 - share, 2.0, 1.0])
     # a segment at the maximum is split even with a flat profile
-    capped = refine_psem(jt.Mesh((20,)), crafted_report([np.full(19, 0.05)]), np.array([0.0, 1.0]),
-                         RefinementSettings(max_points=21))  # fmt: skip
+    capped = jt.PSEM().refine(jt.Mesh((20,)), crafted_report([np.full(19, 0.05)]), np.array([0.0, 1.0]),
+                              tolerance=1e-2, min_points=15, max_points=21)  # fmt: skip
     assert capped.n_segments == 2
 
 
@@ -131,7 +155,7 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
     world = jt.load_world(world_name)
     before = compilation_count()
     settings = RefinementSettings(max_iterations=iterations, time_limit_s=240)
-    result = plan_trajectory(world, method=method, guess=guess, settings=settings)
+    result = plan_trajectory(world, method=method_named(method), guess=guess, settings=settings)
     assert result.success and result.refinement.stop_reason == "tolerance"
     sol = result.solution
     assert result.measures["abs_error"] <= 1e-2
@@ -156,7 +180,10 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
 
 def test_refinement_stops_at_max_iterations_and_says_so(simple2):
     result = plan_trajectory(
-        simple2, method="psm", guess="position", settings=RefinementSettings(max_iterations=2, rule="paper")
+        simple2,
+        method=jt.PSM(rule=jt.PaperPoints()),
+        guess="position",
+        settings=RefinementSettings(max_iterations=2),
     )
     assert result.refinement.stop_reason == "max_iterations" and not result.success
     assert [r.points for r in result.refinement.history] == [(15,), (18,)]
@@ -166,7 +193,7 @@ def test_ipopt_budget_caps_the_loop_at_the_same_iterate(simple2):
     """A budget of IPOPT iterations over the whole loop: the solves together use exactly the
     budget, the stop says so, and a second run ends at the same point, bit for bit."""
     settings = RefinementSettings(ipopt_budget=60)
-    runs = [plan_trajectory(simple2, method="psm", guess="position", settings=settings) for _ in range(2)]
+    runs = [plan_trajectory(simple2, method=jt.PSM(), guess="position", settings=settings) for _ in range(2)]
     for result in runs:
         assert result.refinement.stop_reason == "ipopt_budget" and not result.success
         assert sum(r.nlp_iterations for r in result.refinement.history) == 60
@@ -178,13 +205,13 @@ def test_ipopt_budget_caps_the_loop_at_the_same_iterate(simple2):
 
 def test_bad_pipeline_arguments(simple2):
     with pytest.raises(ValueError, match="PSM solves a single segment"):
-        plan_trajectory(simple2, method="psm", guess="position", init="multi")
+        plan_trajectory(simple2, method=jt.PSM(), guess="position", init="multi")
     with pytest.raises(ValueError, match="unknown guess level"):
-        plan_trajectory(simple2, method="psem", guess="torque")
-    with pytest.raises(ValueError, match="method must be one of"):
-        refine(jt.uav_problem(simple2), jt.Mesh.single(15), "simple", method="gauss")
-    with pytest.raises(ValueError, match="relative_tolerance"):
-        RefinementSettings(relative_tolerance=0.5)
+        plan_trajectory(simple2, method=jt.PSEM(), guess="torque")
+    with pytest.raises(ValueError, match="method must be a refinement rule such as jaxtraj.PSM"):
+        refine(jt.uav_problem(simple2), jt.Mesh.single(15), "simple", method="psm")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="method must be a refinement rule"):
+        plan_trajectory(simple2, method="psem")  # type: ignore[arg-type]
 
 
 def test_multi_segment_init_follows_the_path_legs(simple2):

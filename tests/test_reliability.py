@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from helpers import double_integrator
 
-from jaxtraj import OCP, Mesh, _interrupt, load_world, solve
+from jaxtraj import OCP, PSM, Mesh, _interrupt, load_world, solve
 from jaxtraj.cli import (
     EXIT_FAILED,
     EXIT_INTERNAL,
@@ -236,7 +236,7 @@ def test_library_refuses_a_bad_option_before_the_path_and_compile():
     with pytest.raises(OptionError, match="unknown option"):
         solve(problem, Mesh.single(5), options={"no_such_option": 1}, monitor=calls.append)
     with pytest.raises(OptionError, match="takes a number"):
-        plan_trajectory(load_world("simple2"), method="psm", options={"tol": "x"})
+        plan_trajectory(load_world("simple2"), method=PSM(), options={"tol": "x"})
     assert calls == []
 
 
@@ -309,7 +309,7 @@ def test_nlp_size_check_matches_the_limit():
 def test_minor_inputs_are_refused():
     world = load_world("simple2")
     with pytest.raises(ValueError, match="points must be an integer >= 3"):
-        plan_trajectory(world, method="psm", points=0)
+        plan_trajectory(world, method=PSM(), points=0)
     dyn, cost = (lambda x, u, p: x), (lambda x, u, p: jnp.sum(x**2))
     with pytest.raises(ValueError, match="state_lower has NaN at index \\[1\\]"):
         OCP(dynamics=dyn, running_cost=cost, n_states=2, n_controls=0, state_lower=[0.0, math.nan])
@@ -482,7 +482,7 @@ def test_a_stop_request_ends_ipopt_and_the_refinement():
         sol = solve(_free_time_double_integrator(), Mesh.single(8))
         assert sol.status == 5 and not sol.success and sol.iterations == 0  # IPOPT's User_Requested_Stop
         result = refine(
-            _free_time_double_integrator(), Mesh.single(8), "simple", method="psm", settings=RefinementSettings()
+            _free_time_double_integrator(), Mesh.single(8), "simple", method=PSM(), settings=RefinementSettings()
         )
         assert result.stop_reason == "interrupted" and result.iterations == 1 and not result.success
     finally:

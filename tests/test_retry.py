@@ -5,7 +5,7 @@ from dataclasses import replace
 import pytest
 
 import jaxtraj.pipeline as pipeline
-from jaxtraj import load_world
+from jaxtraj import PSM, load_world
 from jaxtraj.cli import EXIT_USAGE, main
 from jaxtraj.pipeline import plan_trajectory
 
@@ -27,7 +27,7 @@ def first_attempt_fails(monkeypatch):
 
 @pytest.mark.slow
 def test_a_failed_plan_is_retried_from_the_next_guess_and_reported(first_attempt_fails):
-    result = plan_trajectory(load_world("simple2"), method="psm", guess="velocity", retry=("orientation", "position"))
+    result = plan_trajectory(load_world("simple2"), method=PSM(), guess="velocity", retry=("orientation", "position"))
     assert first_attempt_fails == ["velocity+constr", "orientation+constr"]  # stops at the first success
     assert result.success and result.guess == "orientation+constr"
     (attempt,) = result.retries
@@ -37,14 +37,14 @@ def test_a_failed_plan_is_retried_from_the_next_guess_and_reported(first_attempt
 
 
 def test_nothing_is_retried_unless_asked(first_attempt_fails):
-    result = plan_trajectory(load_world("simple2"), method="psm", guess="velocity")
+    result = plan_trajectory(load_world("simple2"), method=PSM(), guess="velocity")
     assert first_attempt_fails == ["velocity+constr"]
     assert not result.success and result.refinement.stop_reason == "max_iterations" and result.retries == ()
 
 
 def test_a_bad_retry_guess_is_refused_before_any_work(capsys):
     with pytest.raises(ValueError, match="unknown guess level 'warp'"):
-        plan_trajectory(load_world("simple2"), method="psm", retry=("warp",))
+        plan_trajectory(load_world("simple2"), method=PSM(), retry=("warp",))
     assert main(["plan", "--world", "simple2", "--retry-guess", "position+control", "--no-cache"]) == EXIT_USAGE
     err = capsys.readouterr().err.strip()
     assert err.startswith("jaxtraj: error:") and "a control guess needs the attitude" in err and "\n" not in err

@@ -121,11 +121,11 @@ def test_walls_psm_recovers_from_the_coarse_first_mesh(dual):
     never recovered; with them the plan ends ok and collision-free, with or without the duals."""
     world = load_world("walls")
     bare = plan_trajectory(
-        world, method="psm", guess="position", settings=RefinementSettings(interval_checks=0, max_iterations=1)
+        world, method=jt.PSM(), guess="position", settings=RefinementSettings(interval_checks=0, max_iterations=1)
     )
     assert bare.refinement.history[0].path_excess > 0.05
     result = plan_trajectory(
-        world, method="psm", guess="position", settings=RefinementSettings(dual_warm_start=dual, time_limit_s=120)
+        world, method=jt.PSM(), guess="position", settings=RefinementSettings(dual_warm_start=dual, time_limit_s=120)
     )
     assert result.refinement.history[0].check_rows > 0
     assert result.success, result.refinement.stop_reason
