@@ -259,8 +259,8 @@ def plan_trajectory(
             "guess": first_guess.label,
             "stop_reason": refinement.stop_reason,
             "refinement_iterations": refinement.iterations,
-            "nlp_iterations": sum(r.nlp_iterations for r in refinement.history),
-            "total_s": sum(r.total_s for r in refinement.history),
+            "nlp_iterations": refinement.stats["ipopt_iterations"],
+            "total_s": refinement.stats["total_s"],
         })  # fmt: skip
     timing = {
         "path_s": path_s,

@@ -158,31 +158,87 @@ class RefinementSettings:
             raise ValueError(f"row_margin must be positive, got {self.row_margin}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class IterationRecord:
-    """One refinement iteration: the mesh solved, its error, and what the solve cost.
+    """One refinement iteration: the solution of its mesh, the solution's error and its dense
+    path check; the table fields below are read from them.
 
-    ``solution`` is the solution the error was evaluated on (not in :meth:`as_dict`)."""
+    Attributes:
+        solution: the solve (its mesh, IPOPT status, timings, :attr:`~jaxtraj.Solution.stats`).
+        error: its :class:`~jaxtraj.error.ErrorReport`.
+        check: its dense path-constraint check (:func:`~jaxtraj.checks.dense_check`).
+    """
 
-    points: tuple[int, ...]
-    abs_error_max: float
-    rel_error_max: float
-    objective: float
-    nlp_iterations: int
-    status: int
-    message: str
-    success: bool
-    compile_s: float
-    solve_s: float
-    total_s: float
-    path_excess: float
-    path_rows: int
-    check_rows: int
-    solution: Solution = field(repr=False, compare=False)
+    solution: Solution = field(repr=False)
+    error: ErrorReport = field(repr=False)
+    check: DenseCheck = field(repr=False)
+
+    @property
+    def points(self) -> tuple[int, ...]:
+        return self.solution.mesh.points
 
     @property
     def segments(self) -> int:
-        return len(self.points)
+        return self.solution.mesh.n_segments
+
+    @property
+    def abs_error_max(self) -> float:
+        return self.error.abs_max
+
+    @property
+    def rel_error_max(self) -> float:
+        return self.error.rel_max
+
+    @property
+    def objective(self) -> float:
+        return self.solution.objective
+
+    @property
+    def nlp_iterations(self) -> int:
+        return self.solution.iterations
+
+    @property
+    def status(self) -> int:
+        return self.solution.status
+
+    @property
+    def message(self) -> str:
+        return self.solution.message
+
+    @property
+    def success(self) -> bool:
+        return self.solution.success
+
+    @property
+    def compile_s(self) -> float:
+        return self.solution.timings.compile_s
+
+    @property
+    def solve_s(self) -> float:
+        return self.solution.timings.solve_s
+
+    @property
+    def total_s(self) -> float:
+        return self.solution.timings.total_s
+
+    @property
+    def path_excess(self) -> float:
+        """Largest path-row excess on the dense samples (constraint units)."""
+        return self.check.max_excess
+
+    @property
+    def path_rows(self) -> int:
+        return self.solution.nlp_size["path_rows"]
+
+    @property
+    def check_rows(self) -> int:
+        return self.solution.nlp_size["check_rows"]
+
+    def __repr__(self) -> str:
+        return (
+            f"IterationRecord(points={self.points}, abs_error_max={self.abs_error_max:.3g}, "
+            f"success={self.success}, nlp_iterations={self.nlp_iterations})"
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -213,23 +269,32 @@ class Refinement:
     """Outcome of the refinement loop.
 
     Attributes:
-        solution: the last solution; error: its :class:`~jaxtraj.error.ErrorReport`.
-        history: one :class:`IterationRecord` per solve.
-        check: the dense path-constraint check of the last solution.
+        history: one :class:`IterationRecord` per solve, in order (never empty).
         stop_reason: a :class:`~jaxtraj.results.StopReason`: ``TOLERANCE`` (all three stop
             conditions met), ``COLLISION`` (converged within the error tolerance, but a path row
             is exceeded between the nodes and no check row can fix it), ``MAX_ITERATIONS``,
             ``TIME_LIMIT``, ``IPOPT_BUDGET`` (``settings.ipopt_budget`` spent), ``MAX_POINTS`` (no
             segment can be refined further) or
             ``INTERRUPTED`` (a stop was requested: Ctrl-C, :mod:`jaxtraj._interrupt`).
-        success: the last solve converged, the tolerance is met and the dense check passed.
+
+    The last record's ``solution``, ``error`` and ``check`` are the result's; ``success``: the
+    last solve converged, the tolerance is met and the dense check passed.
     """
 
-    solution: Solution
-    error: ErrorReport
     history: list[IterationRecord]
-    check: DenseCheck
     stop_reason: StopReason
+
+    @property
+    def solution(self) -> Solution:
+        return self.history[-1].solution
+
+    @property
+    def error(self) -> ErrorReport:
+        return self.history[-1].error
+
+    @property
+    def check(self) -> DenseCheck:
+        return self.history[-1].check
 
     @property
     def success(self) -> bool:
@@ -237,7 +302,18 @@ class Refinement:
 
     @property
     def iterations(self) -> int:
+        """Refinement iterations (solves); IPOPT's are ``stats["ipopt_iterations"]``."""
         return len(self.history)
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """What the loop cost, summed over its solves: ``refinement_iterations``,
+        ``ipopt_iterations``, ``compile_s``, ``solve_s``, ``total_s``, ``callback_s`` (s) and the
+        ``<kind>_calls`` of :attr:`Solution.stats <jaxtraj.Solution.stats>`; the last NLP's
+        sizes are in ``solution.stats``."""
+        per_solve = [r.solution.stats for r in self.history]
+        summed = [k for k in per_solve[0] if k == "ipopt_iterations" or k.endswith(("_s", "_calls"))]
+        return {"refinement_iterations": self.iterations, **{k: sum(s[k] for s in per_solve) for k in summed}}
 
 
 def refine(
@@ -289,23 +365,7 @@ def refine(
         report = discretisation_error(solution, settings.n_simpson)
         check = dense_check(solution, settings.dense_per_interval, -NEAR * settings.path_tolerance)
         clear = check.max_excess <= settings.path_tolerance
-        record = IterationRecord(
-            points=mesh.points,
-            abs_error_max=report.abs_max,
-            rel_error_max=report.rel_max,
-            objective=solution.objective,
-            nlp_iterations=solution.iterations,
-            status=solution.status,
-            message=solution.message,
-            success=solution.success,
-            compile_s=solution.timings.compile_s,
-            solve_s=solution.timings.solve_s,
-            total_s=solution.timings.total_s,
-            path_excess=check.max_excess,
-            path_rows=solution.nlp_size["path_rows"],
-            check_rows=solution.nlp_size["check_rows"],
-            solution=solution,
-        )
+        record = IterationRecord(solution=solution, error=report, check=check)
         history.append(record)
         if progress is not None:
             progress(it, record)
@@ -363,7 +423,7 @@ def refine(
         and not clear
     ):
         stop_reason = StopReason.COLLISION
-    return Refinement(solution, report, history, check, stop_reason)
+    return Refinement(history, stop_reason)
 
 
 def _adds_rows(problem: OCP, mesh: Mesh, solution: Solution, rows, grown, settings) -> bool:

@@ -12,7 +12,16 @@ from .kernels import node_model, node_values
 from .mesh import Mesh
 from .ocp import OCP
 
-__all__ = ["Solution", "Timings", "Metrics", "dense_times", "bound_excess", "compute_metrics"]
+__all__ = [
+    "Solution",
+    "Timings",
+    "Metrics",
+    "dense_times",
+    "bound_excess",
+    "compute_metrics",
+    "piecewise",
+    "path_values",
+]
 
 DENSE_PER_INTERVAL = 20
 
@@ -80,6 +89,7 @@ class Solution:
         timings: :class:`Timings`; metrics: :class:`Metrics`.
         nlp_size: ``variables``, ``constraints``, ``jacobian_nonzeros``, ``hessian_nonzeros``,
             ``path_rows`` (node path rows imposed), ``check_rows`` (path rows between nodes).
+        callback_calls: IPOPT's calls of each callback (see :attr:`stats`).
         multipliers: ``(constraint, lower, upper)`` duals of the scaled NLP (for warm starts).
         guess_label: the guess it started from.
         node_rows, checks: the NLP's path rows: the node-row mask ``(M, n_path)`` and the
@@ -100,6 +110,7 @@ class Solution:
     timings: Timings
     metrics: Metrics
     nlp_size: dict[str, int]
+    callback_calls: dict[str, int]
     multipliers: tuple[np.ndarray, np.ndarray, np.ndarray] = field(repr=False)
     guess_label: str = ""
     node_rows: np.ndarray | None = field(default=None, repr=False)
@@ -120,15 +131,7 @@ class Solution:
         return slice(off, off + self.mesh.points[k])
 
     def _piecewise(self, values: np.ndarray, t, derivative: bool = False) -> np.ndarray:
-        """Evaluate each segment's interpolant of ``values`` (M, n) at ``t`` (K,), clamped to [0, t_f]."""
-        seg, tau = self.mesh.locate(t, self.break_times)
-        out = np.empty((tau.size, values.shape[1]))
-        evaluate = chebyshev.interpolate_derivative if derivative else chebyshev.interpolate
-        for k in np.unique(seg):
-            sel = seg == k
-            t0, t1 = self.break_times[k], self.break_times[k + 1]
-            out[sel] = evaluate(values[self.segment_nodes(k)], tau[sel]) * (2.0 / (t1 - t0) if derivative else 1.0)
-        return out
+        return piecewise(self.mesh, self.break_times, values, t, derivative)
 
     def state(self, t) -> np.ndarray:
         """Polynomial interpolant of the states at times ``t`` (K,), shape ``(K, n_x)``; clamped to [0, t_f]."""
@@ -144,8 +147,24 @@ class Solution:
 
     def path_values(self, t) -> np.ndarray:
         """Path-constraint values ``h`` on the interpolants at ``t`` (K,), shape ``(K, n_path)``."""
-        w = np.concatenate([self.state(t), self.control(t)], axis=1)
-        return node_values(node_model(self.problem), w, self.problem.params)[2]
+        return path_values(self.problem, self.mesh, self.break_times, self.states, self.controls, t)
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """What the solve cost, as one flat mapping: ``ipopt_iterations``, the NLP sizes of
+        :attr:`nlp_size`, the wall times ``compile_s``, ``solve_s``, ``total_s`` and
+        ``callback_s`` (s), and ``<kind>_calls``, how often IPOPT called each callback
+        (``objective``, ``constraints``, ``gradient``, ``jacobian``, ``hessian``)."""
+        t = self.timings
+        return {
+            "ipopt_iterations": self.iterations,
+            **self.nlp_size,
+            "compile_s": t.compile_s,
+            "solve_s": t.solve_s,
+            "total_s": t.total_s,
+            "callback_s": t.callback_s,
+            **{f"{kind}_calls": n for kind, n in self.callback_calls.items()},
+        }
 
     def summary(self) -> dict[str, Any]:
         """Plain-data summary (JSON-ready) without the trajectory."""
@@ -166,6 +185,27 @@ class Solution:
             "path_violation_dense": self.metrics.path_violation_dense,
             "time": self.timings.as_dict(),
         }
+
+
+def piecewise(mesh: Mesh, break_times: np.ndarray, values: np.ndarray, t, derivative: bool = False) -> np.ndarray:
+    """Each segment's interpolant of node ``values`` ``(M, n)`` (or its time derivative) at times
+    ``t`` ``(K,)`` (s), clamped to ``[0, t_f]``, for break times ``(S + 1,)``; shape ``(K, n)``."""
+    seg, tau = mesh.locate(t, break_times)
+    out = np.empty((tau.size, values.shape[1]))
+    evaluate = chebyshev.interpolate_derivative if derivative else chebyshev.interpolate
+    for k in np.unique(seg):
+        sel = seg == k
+        off = int(mesh.offsets[k])
+        scale = 2.0 / (break_times[k + 1] - break_times[k]) if derivative else 1.0
+        out[sel] = evaluate(values[off : off + mesh.points[k]], tau[sel]) * scale
+    return out
+
+
+def path_values(problem: OCP, mesh: Mesh, break_times: np.ndarray, states, controls, t) -> np.ndarray:
+    """Path-constraint values ``h`` on the interpolants of node ``states`` ``(M, n_x)`` and
+    ``controls`` ``(M, n_u)`` at times ``t`` ``(K,)`` (s); shape ``(K, n_path)``."""
+    w = np.concatenate([piecewise(mesh, break_times, states, t), piecewise(mesh, break_times, controls, t)], axis=1)
+    return node_values(node_model(problem), w, problem.params)[2]
 
 
 def compute_metrics(problem: OCP, states, controls, defects, path_dense) -> Metrics:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -15,7 +14,7 @@ from .ipopt import IpoptIterate, check_options, run_ipopt
 from .kernels import cached_block_patterns
 from .mesh import Mesh
 from .ocp import OCP
-from .solution import Solution, Timings, compute_metrics, dense_times
+from .solution import Solution, Timings, compute_metrics, dense_times, path_values
 from .transcription import NLP, check_size, transcribe
 from .warmstart import carry_multipliers
 
@@ -109,7 +108,11 @@ def solve(
     result = run_ipopt(nlp, z0, options, multipliers=multipliers, monitor=monitor)
     states, controls, breaks = nlp.unpack(result.z)
     defects = nlp.defects(result.z)
-    partial = Solution(
+    path_dense = None
+    if problem.n_path:
+        path_dense = path_values(problem, mesh, breaks, states, controls, dense_times(mesh, breaks))
+    metrics = compute_metrics(problem, states, controls, defects, path_dense)
+    return Solution(
         problem=problem,
         mesh=mesh,
         break_times=breaks,
@@ -121,8 +124,8 @@ def solve(
         message=result.message,
         success=result.success,
         iterations=result.iterations,
-        timings=Timings(compile_s, result.solve_s, 0.0, result.callback_s),
-        metrics=None,  # type: ignore[arg-type]  (filled below: needs the interpolants)
+        timings=Timings(compile_s, result.solve_s, time.perf_counter() - start, result.callback_s),
+        metrics=metrics,
         nlp_size={
             "variables": nlp.n_variables,
             "constraints": nlp.n_constraints,
@@ -131,12 +134,9 @@ def solve(
             "path_rows": nlp.n_path_rows,
             "check_rows": nlp.n_check_rows,
         },
+        callback_calls=result.callback_calls,
         multipliers=(result.constraint_multipliers, result.lower_multipliers, result.upper_multipliers),
         guess_label=guess.label,
         node_rows=nlp.node_rows,
         checks=nlp.checks,
     )
-    path_dense = partial.path_values(dense_times(mesh, breaks)) if problem.n_path else None
-    metrics = compute_metrics(problem, states, controls, defects, path_dense)
-    timings = Timings(compile_s, result.solve_s, time.perf_counter() - start, result.callback_s)
-    return replace(partial, metrics=metrics, timings=timings)

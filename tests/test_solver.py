@@ -35,6 +35,38 @@ def test_free_final_time_double_integrator(mesh):
     assert np.all(np.diff(sol.break_times) > 0)
 
 
+def test_stats_report_what_the_solve_cost():
+    """``Solution.stats``: IPOPT iterations, NLP sizes, timings and the callback counts that IPOPT
+    made, one flat mapping; ``Refinement.stats`` sums the solves."""
+    from jaxtraj import PSM, RefinementSettings, refine
+
+    problem = double_integrator(cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2, tf_bounds=(0.1, 10.0))
+    sol = solve(problem, Mesh.single(8))
+    stats = sol.stats
+    assert stats["ipopt_iterations"] == sol.iterations > 0
+    assert stats["variables"] == 8 * 3 + 1 and stats["constraints"] == 8 * 2  # w per node + t_f; defects
+    for kind in ("objective", "constraints", "gradient", "jacobian"):
+        assert stats[f"{kind}_calls"] >= sol.iterations  # at least one evaluation per iterate
+    assert sol.iterations <= stats["hessian_calls"] <= stats["jacobian_calls"]  # exact Hessian: one per iterate
+    assert 0 < stats["callback_s"] <= stats["solve_s"] <= stats["total_s"]
+    smooth = OCP(  # a pendulum-like x'' = u - sin(3 x): its solution is no polynomial
+        dynamics=lambda x, u, p: jnp.array([x[1], u[0] - jnp.sin(3 * x[0])]),
+        running_cost=lambda x, u, p: 1 + 0.5 * u[0] ** 2,
+        n_states=2,
+        n_controls=1,
+        initial_state=[0.0, 0.0],
+        final_state=[1.0, 0.0],
+        tf_bounds=(0.1, 10.0),
+    )
+    result = refine(smooth, Mesh.single(5), "simple", method=PSM(), settings=RefinementSettings(tolerance=1e-9))
+    assert result.iterations >= 2
+    total = result.stats
+    assert total["refinement_iterations"] == result.iterations
+    for key in ("ipopt_iterations", "hessian_calls", "solve_s"):
+        assert total[key] == sum(r.solution.stats[key] for r in result.history)
+    assert result.solution is result.history[-1].solution and result.error is result.history[-1].error
+
+
 def test_limited_memory_hessian_on_request():
     sol = solve(
         double_integrator(tf_bounds=(1.0, 1.0)), Mesh.single(8), options={"hessian_approximation": "limited-memory"}
