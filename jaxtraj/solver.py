@@ -104,7 +104,7 @@ def solve(
     compile_s += time.perf_counter() - compile_start
     multipliers = None
     if warm_start is not None:
-        multipliers = carry_multipliers(warm_start, nlp, nlp.mesh.break_fractions() * guess.tf)
+        multipliers = carry_multipliers(warm_start, nlp, nlp.mesh.break_fractions() * guess.tf, z0)
     result = run_ipopt(nlp, z0, options, multipliers=multipliers, monitor=monitor)
     states, controls, breaks = nlp.unpack(result.z)
     defects = nlp.defects(result.z)

@@ -5,8 +5,18 @@ and control at the ``M`` distinct nodes of the mesh and ``theta`` the time varia
 ``k`` spans ``[T_{k-1}, T_k]`` with duration ``h_k = T_k - T_{k-1}`` (``T_0 = 0``, ``T_S = t_f``).
 The break times are a linear map of ``theta``, ``T = B theta``:
 
-* fixed fractions (default, ``Mesh(free_breaks=False)``): ``theta = t_f`` and ``T_k = F_k t_f``
-  with ``F_k`` the mesh's cumulative segment fractions — as in GPOPS-II and dymos;
+* fixed fractions (default, ``Mesh(free_breaks=False)``): ``T_k = F_k t_f`` with ``F_k`` the
+  mesh's cumulative segment fractions — as in GPOPS-II and dymos. With one segment
+  ``theta = t_f``; with ``S > 1`` segments ``theta = [h_1, ..., h_S, t_f]``: every segment's
+  duration is a variable of its own, tied to ``t_f`` by a linear row ``h_k - s_k t_f = 0``
+  (``s_k`` its share). The NLP is the same; its sparsity is not. With ``t_f`` in every defect
+  row (``h_k / 2 f``) the Jacobian has one dense column, coupling every segment's KKT block to
+  every other's; with the durations, each block holds its own ``h_k`` and ``t_f`` meets only the
+  ``S`` tie rows. Measured on random_columns from the position guess, 15 points per segment,
+  fixed-mesh solves: time per IPOPT iteration 0.054 -> 0.025 s at 3 segments, 0.12 -> 0.053 s
+  at 6 and 0.38 -> 0.13 s at 12, where the solve now converges (214 iterations; before it
+  stopped at the 60 s cap). At 24 segments MUMPS still storms in late iterations, later than
+  before (``bench/bench_psem_scaling.py``);
 * free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``.
 
 Where we differ from free break times, and why: with them the NLP lets a segment shrink to
@@ -25,9 +35,10 @@ Constraints ``g(z)``, in this order:
    by default; row-major order);
 3. check rows ``h_r(w_k(tau_c))`` between the nodes, on segment ``k``'s interpolant (see
    :mod:`jaxtraj.checks`; none by default);
-4. for free break times and ``S > 1``, every segment keeps a share of the flight:
-   ``h_k - min_fraction * T_S >= 0`` (linear rows; they keep the break times ordered and stop a
-   segment from collapsing to zero length, where its points would all sit at one instant).
+4. for ``S > 1``, the time rows (linear): with fixed fractions the duration ties
+   ``h_k - s_k t_f = 0``; with free break times every segment keeps a share of the flight,
+   ``h_k - min_fraction * T_S >= 0`` (they keep the break times ordered and stop a segment from
+   collapsing to zero length, where its points would all sit at one instant).
 
 Objective: ``sum_k h_k / 2 sum_i w^{CC}_{k,i} L(x_{k,i}, u_{k,i}) + rho T_S`` (Clenshaw–Curtis
 weights; ``rho`` is the problem's ``time_weight``).
@@ -82,12 +93,13 @@ class NLPArrays:
         diff_offdiag_values: the constant off-diagonal Jacobian entries of ``diff``.
         break_map: ``T_1..T_S = break_map @ theta`` ``(S, n_theta)``.
         duration_map: ``h = duration_map @ theta`` ``(S, n_theta)``.
-        theta_breaks: which break times are the time variables ``(n_theta,)``.
+        theta_map: ``theta = theta_map @ T_1..T_S`` ``(n_theta, S)`` (to pack a point).
         time_entry_point: point of each (point, time variable) Jacobian entry.
         time_entry_var: time variable of each such entry.
         time_entry_coef: ``d h / d theta`` of each such entry.
-        ordering: the segment-share rows (free break times) ``(n_order, n_theta)``.
-        ordering_values: their nonzeros.
+        time_rows: the linear rows of the time variables ``(R, n_theta)``: the segment shares
+            (free break times) or the durations' ties to ``t_f`` (fixed fractions, ``S > 1``).
+        time_rows_values: their nonzeros.
         path_entry_node: node of each node-path-row Jacobian entry.
         path_entry_row: path row of each such entry.
         path_entry_col: node variable of each such entry.
@@ -116,12 +128,12 @@ class NLPArrays:
     diff_offdiag_values: np.ndarray
     break_map: np.ndarray
     duration_map: np.ndarray
-    theta_breaks: np.ndarray
+    theta_map: np.ndarray
     time_entry_point: np.ndarray
     time_entry_var: np.ndarray
     time_entry_coef: np.ndarray
-    ordering: np.ndarray
-    ordering_values: np.ndarray
+    time_rows: np.ndarray
+    time_rows_values: np.ndarray
     path_entry_node: np.ndarray
     path_entry_row: np.ndarray
     path_entry_col: np.ndarray
@@ -181,6 +193,12 @@ class NLP:
     def n_nodes(self) -> int:
         return self.mesh.n_nodes
 
+    @property
+    def tied_durations(self) -> bool:
+        """The segment durations are variables, tied to ``t_f`` by the last ``S`` rows (fixed
+        fractions, ``S > 1``)."""
+        return self.arrays.theta_map.shape[0] > self.mesh.n_segments
+
     def _split(self, z_hat: np.ndarray):
         """Node variables ``(M, n_w)``, time variables ``theta``, break times ``T_1..T_S`` ``(S,)`` and
         half durations per point ``(P,)``."""
@@ -204,7 +222,7 @@ class NLP:
         if self.n_check_rows:
             check_path = node_values(self.model, a.check_interp @ w, self.problem.params)[2]
             rows.append(check_path[a.check_location, self.checks.row])
-        return objective, np.concatenate(rows + [a.ordering @ theta])
+        return objective, np.concatenate(rows + [a.time_rows @ theta])
 
     def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, pat = self.arrays, self.patterns
@@ -224,7 +242,7 @@ class NLP:
                 (-0.5 * a.time_entry_coef[:, None] * f_points[a.time_entry_point]).ravel(),
                 jh[a.path_entry_node, a.path_entry_row, a.path_entry_col],
                 self._check_jacobian(w),
-                a.ordering_values,
+                a.time_rows_values,
             ]
         )
         return grad, values * a.jac_scale
@@ -278,9 +296,10 @@ class NLP:
     # -- conversion -----------------------------------------------------------------------
     def pack(self, states: np.ndarray, controls: np.ndarray, break_times: np.ndarray) -> np.ndarray:
         """Scaled decision vector from node states ``(M, n_x)``, controls ``(M, n_u)`` and ``T_1..T_S``
-        (with fixed fractions only ``T_S = t_f`` is used)."""
+        (s; the time variables are ``theta_map @ T``: ``t_f``, and with fixed fractions and ``S > 1``
+        the durations ``T_k - T_{k-1}`` before it)."""
         w = np.concatenate([np.asarray(states, float), np.asarray(controls, float)], axis=1)
-        z = np.concatenate([w.ravel(), np.asarray(break_times, float)[self.arrays.theta_breaks]])
+        z = np.concatenate([w.ravel(), self.arrays.theta_map @ np.asarray(break_times, float)])
         return z / self.z_scale
 
     def unpack(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -400,15 +419,27 @@ def transcribe(
             jac_c.append(((off + others)[None, :] * nw + np.arange(nx)[:, None]).ravel())
             jac_v.append(np.tile(d[i, others], nx))
         p += n
-    # time variables theta: T_1..T_S = break_map @ theta, durations = duration_map @ theta
+    # time variables theta: T_1..T_S = break_map @ theta, durations = duration_map @ theta,
+    # theta = theta_map @ T_1..T_S (for packing a point), linear time rows time_rows @ theta
+    differences = np.eye(n_seg) - np.eye(n_seg, k=-1)  # h = differences @ T
     if mesh.free_breaks:
         break_map = np.eye(n_seg)
+        theta_map = np.eye(n_seg)
     else:
         break_map = mesh.break_fractions()[1:, None]
-    break_map[-1] = break_map[-1] / break_map[-1, -1]  # T_S = t_f exactly
-    duration_map = break_map - np.vstack([np.zeros((1, break_map.shape[1])), break_map[:-1]])
+        break_map[-1] = 1.0  # T_S = t_f exactly
+        theta_map = np.eye(n_seg)[-1:]
+    duration_map = differences @ break_map
+    time_rows = np.zeros((0, break_map.shape[1]))
+    if mesh.free_breaks and n_seg > 1:
+        time_rows = duration_map - min_fraction * break_map[-1][None, :]
+    elif n_seg > 1:  # segment durations as variables, tied to t_f by linear rows (see the docstring)
+        shares = duration_map[:, 0]
+        break_map = np.hstack([np.zeros((n_seg, n_seg)), break_map])
+        duration_map = np.hstack([np.eye(n_seg), np.zeros((n_seg, 1))])
+        theta_map = np.vstack([differences, np.eye(n_seg)[-1:]])
+        time_rows = np.hstack([np.eye(n_seg), -shares[:, None]])
     n_theta = break_map.shape[1]
-    theta_breaks = np.arange(n_seg) if mesh.free_breaks else np.array([n_seg - 1])
     # every (collocation point, time variable) that its duration depends on
     time_entry_point, time_entry_var = np.nonzero(duration_map[point_segment])
     time_entry_coef = duration_map[point_segment[time_entry_point], time_entry_var]
@@ -464,10 +495,7 @@ def transcribe(
     rows.append(n_defects + n_path_rows + check_entry)
     cols.append(check_node * nw + check_col)
     check_entry_weight = check_interp[check_location[check_entry], check_node]
-    ordering = np.zeros((0, n_theta))
-    if mesh.free_breaks and n_seg > 1:
-        ordering = duration_map - min_fraction * break_map[-1][None, :]
-    order_r, order_c = np.nonzero(ordering)
+    order_r, order_c = np.nonzero(time_rows)
     rows.append(n_defects + n_path_rows + n_check + order_r)
     cols.append(break_col + order_c)
     jacobian_rows = np.concatenate(rows).astype(np.int64)
@@ -503,16 +531,19 @@ def transcribe(
     tf_min, tf_max = problem.tf_bounds
     lower_t = np.zeros(n_theta)
     upper_t = np.full(n_theta, tf_max)
+    if theta_map.shape[0] > n_seg:  # durations as variables: free; their rows keep them t_f's shares
+        lower_t[:n_seg], upper_t[:n_seg] = -np.inf, np.inf
     lower_t[-1] = tf_min  # theta's last entry is T_S = t_f
     lower = np.concatenate([lower_w.ravel(), lower_t]) / z_scale
     upper = np.concatenate([upper_w.ravel(), upper_t]) / z_scale
-    n_order = ordering.shape[0]
+    n_time_rows = time_rows.shape[0]
+    time_upper = np.full(n_time_rows, np.inf if mesh.free_breaks else 0.0)
     node_row_of = np.nonzero(node_rows)[1]
     constraint_lower = np.concatenate(
-        [np.zeros(n_defects), problem.path_lower[node_row_of], problem.path_lower[checks.row], np.zeros(n_order)]
+        [np.zeros(n_defects), problem.path_lower[node_row_of], problem.path_lower[checks.row], np.zeros(n_time_rows)]
     )
     constraint_upper = np.concatenate(
-        [np.zeros(n_defects), problem.path_upper[node_row_of], problem.path_upper[checks.row], np.full(n_order, np.inf)]
+        [np.zeros(n_defects), problem.path_upper[node_row_of], problem.path_upper[checks.row], time_upper]
     )
     collect = sp.csr_matrix((np.ones(n_points), (point_node, np.arange(n_points))), shape=(n_nodes, n_points))
     arrays = NLPArrays(
@@ -526,12 +557,12 @@ def transcribe(
         diff_offdiag_values=np.concatenate(jac_v),
         break_map=break_map,
         duration_map=duration_map,
-        theta_breaks=theta_breaks,
+        theta_map=theta_map,
         time_entry_point=time_entry_point,
         time_entry_var=time_entry_var,
         time_entry_coef=time_entry_coef,
-        ordering=ordering,
-        ordering_values=ordering[order_r, order_c],
+        time_rows=time_rows,
+        time_rows_values=time_rows[order_r, order_c],
         path_entry_node=path_entry_node,
         path_entry_row=path_entry_row,
         path_entry_col=path_entry_col,

@@ -15,8 +15,13 @@ mapped here, by what each multiplier approximates in the continuous problem:
   pushes at an instant, not along the flight. Each old row's multiplier is added to the new row
   of the same path constraint nearest in time. On a re-solve of the same mesh with added check
   rows this is the identity on the old rows, and the new rows start at zero.
+* **Duration-row multipliers** (PSEM with fixed fractions: the rows that tie each segment's
+  duration variable to ``t_f``, :mod:`jaxtraj.transcription`) follow from the others: a duration
+  is a free variable, so its dual-feasibility equation at the new point gives its row's
+  multiplier exactly (they approximate the negated Hamiltonian, constant along the flight).
 
-On the same mesh, the same rows and the same break times, the mapping is exact (tested).
+On the same mesh, the same rows and the same break times, the mapping is exact (tested; the
+duration rows' to IPOPT's dual tolerance, at the old solution).
 IPOPT then starts from these duals with ``warm_start_init_point = yes``
 (:func:`jaxtraj.ipopt.run_ipopt`).
 """
@@ -62,8 +67,24 @@ def _path_places(nlp_mesh: Mesh, break_times, node_rows, checks):
     return np.concatenate([t_nodes, checks.times(break_times)]), np.concatenate([row, checks.row]).astype(np.int64)
 
 
+def _duration_multipliers(nlp: NLP, z_hat: np.ndarray, constraint: np.ndarray) -> np.ndarray:
+    """``constraint`` with the duration rows' multipliers that make the Lagrangian stationary in
+    the (free) duration variables at ``z_hat``, given the other rows' multipliers."""
+    grad, values = nlp.gradient_and_jacobian(z_hat)
+    n_seg = nlp.mesh.n_segments
+    first_row = nlp.n_constraints - n_seg  # the duration rows come last, one per segment
+    other = nlp.jacobian_rows < first_row
+    stationarity = grad + np.bincount(
+        nlp.jacobian_cols[other], values[other] * constraint[nlp.jacobian_rows[other]], minlength=nlp.n_variables
+    )
+    columns = nlp.n_nodes * (nlp.problem.n_states + nlp.problem.n_controls) + np.arange(n_seg)
+    out = constraint.copy()
+    out[first_row:] = -stationarity[columns] / nlp.z_scale[columns]  # d (h_k - s_k t_f) / d h_hat_k = scale
+    return out
+
+
 def carry_multipliers(
-    previous: Solution, nlp: NLP, break_times: np.ndarray
+    previous: Solution, nlp: NLP, break_times: np.ndarray, z_hat: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Multipliers ``(constraint (m,), lower (n,), upper (n,))`` for ``nlp`` from ``previous``.
 
@@ -71,6 +92,7 @@ def carry_multipliers(
         previous: an earlier solution of the same problem (any mesh, rows and check points).
         nlp: the NLP to warm-start.
         break_times: ``nlp``'s initial break times ``(S + 1,)`` (s).
+        z_hat: ``nlp``'s initial point (scaled), where the duration rows' multipliers are solved for.
     """
     problem = nlp.problem
     old_problem = previous.problem
@@ -108,8 +130,10 @@ def carry_multipliers(
         src = np.flatnonzero(old_rows_r == r)
         nearest = np.abs(old_rows_t[src, None] - new_rows_t[None, dst]).argmin(axis=1)
         np.add.at(path, dst[nearest], old_path[src])
-    ordering = np.zeros(nlp.n_constraints - nlp.n_defects - new_rows_t.size)
-    constraint = np.concatenate([defects, path, ordering])
+    time_rows = np.zeros(nlp.n_constraints - nlp.n_defects - new_rows_t.size)
+    constraint = np.concatenate([defects, path, time_rows])
+    if nlp.tied_durations:
+        constraint = _duration_multipliers(nlp, z_hat, constraint)
 
     # bounds of the node variables: densities by node weight; boundary nodes copied
     o_node_w = np.bincount(o_node, o_w, minlength=old_mesh.n_nodes)

@@ -101,8 +101,10 @@ def reference_objective_and_constraints(nlp, z_hat):
     z = z_hat * nlp.z_scale
     w = z[: m * nw].reshape(m, nw)
     theta = z[m * nw :]
-    breaks = theta if mesh.free_breaks else np.cumsum(mesh.fractions) / np.sum(mesh.fractions) * theta[0]
-    durations = jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
+    shares = np.asarray(mesh.fractions) / np.sum(mesh.fractions)
+    tied = not mesh.free_breaks and mesh.n_segments > 1  # durations as variables, tied to t_f by rows
+    breaks = theta if mesh.free_breaks else np.cumsum(shares) * theta[-1]
+    durations = theta[:-1] if tied else jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
     defects, objective = [], 0.0
     for k, (n, off) in enumerate(zip(mesh.points, mesh.offsets)):
         x, u = w[off : off + n, :nx], w[off : off + n, nx:]
@@ -118,6 +120,8 @@ def reference_objective_and_constraints(nlp, z_hat):
         checks.append(prob.path_constraints(wc[:nx], wc[nx:], prob.params)[r])
     free = mesh.free_breaks and mesh.n_segments > 1
     order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if free else []
+    if tied:
+        order = [durations[k] - shares[k] * theta[-1] for k in range(mesh.n_segments)]
     g = jnp.concatenate(
         [
             jnp.concatenate(defects).ravel(),

@@ -25,12 +25,21 @@ def planar_solution():
     return sol
 
 
+def _at(sol, nlp):
+    """``nlp``'s point at ``sol``'s node values and break times."""
+    return nlp.pack(sol.states, sol.controls, sol.break_times[1:])
+
+
 def test_same_mesh_and_rows_map_the_duals_exactly(planar_solution):
     sol = planar_solution
     nlp = build_nlp(sol.problem, sol.mesh, node_rows=sol.node_rows, checks=sol.checks)
-    lam, zl, zu = carry_multipliers(sol, nlp, sol.break_times)
+    lam, zl, zu = carry_multipliers(sol, nlp, sol.break_times, _at(sol, nlp))
     lam0, zl0, zu0 = sol.multipliers
-    np.testing.assert_allclose(lam, lam0, rtol=1e-12, atol=1e-14)
+    assert nlp.tied_durations  # two segments of fixed fractions: the last 2 rows tie their durations to t_f
+    np.testing.assert_allclose(lam[:-2], lam0[:-2], rtol=1e-12, atol=1e-14)
+    # the duration rows' multipliers are solved from dual feasibility: IPOPT's own, to its tolerance
+    np.testing.assert_allclose(lam[-2:], lam0[-2:], rtol=1e-6)
+    assert np.abs(lam0[-2:]).min() > 1e-3  # not trivially zero
     n_nodes = nlp.n_nodes * (sol.problem.n_states + sol.problem.n_controls)
     np.testing.assert_allclose(zl[:n_nodes], zl0[:n_nodes], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(zu[:n_nodes], zu0[:n_nodes], rtol=1e-12, atol=1e-14)
@@ -40,7 +49,7 @@ def test_added_check_rows_start_at_zero_and_old_rows_keep_theirs(planar_solution
     sol = planar_solution
     more = sol.checks.merge(CheckPoints(np.array([0]), np.array([0.55]), np.array([0])))
     nlp = build_nlp(sol.problem, sol.mesh, node_rows=sol.node_rows, checks=more)
-    lam = carry_multipliers(sol, nlp, sol.break_times)[0]
+    lam = carry_multipliers(sol, nlp, sol.break_times, _at(sol, nlp))[0]
     start = nlp.n_defects + nlp.n_path_rows
     old = dict(zip(zip(sol.checks.segment, np.round(sol.checks.tau, 9)), sol.multipliers[0][start:]))
     for c, (k, tau) in enumerate(zip(more.segment, np.round(more.tau, 9))):
@@ -53,14 +62,20 @@ def test_finer_mesh_keeps_the_costate_and_the_contact_force(planar_solution):
     sol = planar_solution
     finer = jt.Mesh((17, 13), sol.mesh.fractions)
     nlp = build_nlp(sol.problem, finer)
-    lam, _, _ = carry_multipliers(sol, nlp, sol.break_times)
+    t = finer.node_times(sol.break_times)
+    z = nlp.pack(sol.state(t), sol.control(t), sol.break_times[1:])
+    lam, _, _ = carry_multipliers(sol, nlp, sol.break_times, z)
     assert lam.shape == (nlp.n_constraints,)
     ref = jt.solve(sol.problem, finer, straight_guess())
     assert ref.success
     path = slice(nlp.n_defects, nlp.n_defects + nlp.n_path_rows)
-    old_path = sol.multipliers[0][sol.mesh.n_points * 4 :]
+    old_path = sol.multipliers[0][sol.mesh.n_points * 4 : -sol.mesh.n_segments]  # less the duration rows
     assert lam[path].sum() == pytest.approx(old_path.sum(), rel=1e-12)
     assert lam[path].sum() == pytest.approx(ref.multipliers[0][path].sum(), rel=0.05)
+    # the duration rows' multipliers, -H (the Hamiltonian, constant along the flight): the same in
+    # both segments, and as on the finer mesh's own solution
+    np.testing.assert_allclose(lam[-2:], ref.multipliers[0][-2:], rtol=1e-4)
+    assert lam[-2] == pytest.approx(lam[-1], rel=1e-4)
     # the costate density at interior points agrees with a solve on the finer mesh
     defects, defects_ref = lam[: nlp.n_defects], ref.multipliers[0][: nlp.n_defects]
     scale = np.abs(defects_ref).max()
