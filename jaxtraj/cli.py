@@ -38,8 +38,6 @@ from .guess_spec import LEVELS, GuessSpec  # light: no JAX, so bad specs are ans
 __all__ = [
     "main",
     "run",
-    "plan_report",
-    "solve_report",
     "EXIT_OK",
     "EXIT_FAILED",
     "EXIT_USAGE",
@@ -360,38 +358,6 @@ def _write_json(path: Path | None, report: dict) -> None:
         print(f"wrote {path}")
 
 
-def solve_report(solution, world, guess_label: str) -> dict[str, Any]:
-    """The JSON report of a UAV solve (see the README for the fields)."""
-    from .pipeline import REPORT_PER_INTERVAL
-    from .solution import dense_times
-    from .uav import clearance, quaternion_norm_error
-
-    t_dense = dense_times(solution.mesh, solution.break_times, REPORT_PER_INTERVAL)
-    x_dense = solution.state(t_dense)
-    summary = solution.summary()
-    report = {
-        "world": world.name,
-        "method": "psm" if solution.mesh.n_segments == 1 else "psem",
-        "guess": guess_label,
-        **{k: summary[k] for k in ("success", "status", "message", "objective", "criterion", "tf", "nlp_iterations")},
-        "time_weight": solution.problem.time_weight,
-        **{k: summary[k] for k in ("points", "segments", "variables", "constraints", "path_rows", "check_rows")},
-        **{k: summary[k] for k in ("jacobian_nonzeros", "hessian_nonzeros", "max_defect", "sum_violation")},
-        "obstacle_violation": summary["path_violation"],
-        "obstacle_violation_dense": summary["path_violation_dense"],
-        "min_clearance_dense": float(clearance(world, x_dense[:, :3]).min()),
-        "quaternion_norm_error": quaternion_norm_error(solution.states),
-        "quaternion_norm_error_dense": quaternion_norm_error(x_dense),
-        "time": summary["time"],
-        "trajectory": {
-            "t": solution.times.tolist(),
-            "x": solution.states.tolist(),
-            "u": solution.controls.tolist(),
-        },
-    }
-    return report
-
-
 def _solve(args, ready: Callable[[], None]) -> int:
     _check_outputs(args)
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
@@ -400,6 +366,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
     from .ipopt import check_options
     from .levels import make_guess
     from .mesh import Mesh
+    from .pipeline import solution_report
     from .planning import plan
     from .refinement import RefinementSettings
     from .results import StopReason
@@ -422,7 +389,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
     solution = solve(problem, mesh, guess, options=options, monitor=heartbeat)
     if heartbeat:
         heartbeat.clear()
-    report = solve_report(solution, world, guess.label)
+    report = solution_report(solution, world, guess.label)
     # flyable: the stop rule's dense check (50 samples per node interval and a local search)
     flyable = dense_check(solution).max_excess <= RefinementSettings().path_tolerance
     interrupted = _interrupt.requested()
@@ -445,34 +412,6 @@ def _solve(args, ready: Callable[[], None]) -> int:
         waypoints = None if args.guess == "simple" else path.waypoints_m
         print(f"wrote {save(plot_trajectory_xy(solution, world, waypoints=waypoints), args.plot)}")
     return EXIT_OK if report["success"] else EXIT_FAILED
-
-
-def plan_report(result) -> dict[str, Any]:
-    """The JSON report of :func:`jaxtraj.pipeline.plan_trajectory` (fields of ``solve`` plus refinement)."""
-    report = solve_report(result.solution, result.world, result.guess)
-    report["method"] = result.method
-    report["init"] = result.init
-    report["obstacle_violation_nodes"] = report.pop("obstacle_violation")
-    report["sum_violation_nodes"] = report.pop("sum_violation")
-    m = result.measures
-    report.update(
-        success=result.success,
-        criterion=m["criterion"],
-        refinement_iterations=result.refinement.iterations,
-        abs_error_max=m["abs_error"],
-        rel_error_max=m["rel_error"],
-        sum_violation=m["sum_violation"],
-        obstacle_violation=m["obstacle_violation"],
-        min_clearance_dense=m["min_clearance_dense"],
-        closest_time=m["closest_time"],
-        stop_reason=result.refinement.stop_reason,
-        endpoint_notes=result.world.endpoint_notes(),
-        retries=list(result.retries),
-        history=[r.as_dict() for r in result.refinement.history],
-        path=result.path.as_dict(),
-        time=result.time,
-    )
-    return report
 
 
 def _plan(args, ready: Callable[[], None]) -> int:
@@ -517,7 +456,7 @@ def _plan(args, ready: Callable[[], None]) -> int:
     )  # fmt: skip
     if heartbeat:
         heartbeat.clear()
-    report = plan_report(result)
+    report = result.as_dict()
     stop = result.refinement.stop_reason
     status = "ok" if result.success else f"{'INTERRUPTED' if stop == 'interrupted' else 'FAILED'} (stop: {stop})"
     print(

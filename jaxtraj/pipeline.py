@@ -41,9 +41,9 @@ from .quadrotor import CRAZYFLIE, Crazyflie
 from .refinement import IterationRecord, Refinement, RefinementSettings, refine
 from .results import StopReason
 from .rules import PSEM, PSM, MeshRule, check_method
-from .solution import bound_excess, dense_times
+from .solution import Solution, bound_excess, dense_times
 from .transcription import check_size
-from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, uav_problem
+from .uav import DEFAULT_TIME_WEIGHT, clearance, keep_out_excess, quaternion_norm_error, uav_problem
 from .worlds import World
 
 __all__ = [
@@ -53,6 +53,7 @@ __all__ = [
     "plan_trajectory",
     "initial_mesh",
     "table_measures",
+    "solution_report",
 ]
 
 INITS = ("single", "multi")
@@ -95,6 +96,64 @@ class PlanResult:
     @property
     def success(self) -> bool:
         return self.refinement.success
+
+    def as_dict(self) -> dict[str, Any]:
+        """The plan as plain data (JSON-ready; ``jaxtraj plan --json`` writes it, see the README):
+        :func:`solution_report` of the final solution, with the plan's measures (time integrals
+        over the trajectory) in place of the node sums, which become ``sum_violation_nodes`` and
+        ``obstacle_violation_nodes``, and :meth:`Refinement.as_dict <jaxtraj.Refinement.as_dict>`,
+        the retries, the path and the times."""
+        report = solution_report(self.solution, self.world, self.guess)
+        report["method"] = self.method
+        report["init"] = self.init
+        report["obstacle_violation_nodes"] = report.pop("obstacle_violation")
+        report["sum_violation_nodes"] = report.pop("sum_violation")
+        m = self.measures
+        report.update(
+            criterion=m["criterion"],
+            abs_error_max=m["abs_error"],
+            rel_error_max=m["rel_error"],
+            sum_violation=m["sum_violation"],
+            obstacle_violation=m["obstacle_violation"],
+            min_clearance_dense=m["min_clearance_dense"],
+            closest_time=m["closest_time"],
+            **self.refinement.as_dict(),
+            endpoint_notes=self.world.endpoint_notes(),
+            retries=list(self.retries),
+            path=self.path.as_dict(),
+            time=self.time,
+        )
+        return report
+
+
+def solution_report(solution: Solution, world: World, guess_label: str) -> dict[str, Any]:
+    """A UAV solve as plain data (JSON-ready; ``jaxtraj solve --json`` writes it, see the README):
+    :meth:`Solution.as_dict <jaxtraj.Solution.as_dict>` with the world, the obstacle measures
+    (node sums and :data:`REPORT_PER_INTERVAL` dense samples per node interval), the quaternion
+    norm error and the node trajectory ``t`` (s) ``(M,)``, ``x`` ``(M, 13)``, ``u`` ``(M, 4)``."""
+    t_dense = dense_times(solution.mesh, solution.break_times, REPORT_PER_INTERVAL)
+    x_dense = solution.state(t_dense)
+    summary = solution.as_dict()
+    return {
+        "world": world.name,
+        "method": "psm" if solution.mesh.n_segments == 1 else "psem",
+        "guess": guess_label,
+        **{k: summary[k] for k in ("success", "status", "message", "objective", "criterion", "tf", "nlp_iterations")},
+        "time_weight": solution.problem.time_weight,
+        **{k: summary[k] for k in ("points", "segments", "variables", "constraints", "path_rows", "check_rows")},
+        **{k: summary[k] for k in ("jacobian_nonzeros", "hessian_nonzeros", "max_defect", "sum_violation")},
+        "obstacle_violation": summary["path_violation"],
+        "obstacle_violation_dense": summary["path_violation_dense"],
+        "min_clearance_dense": float(clearance(world, x_dense[:, :3]).min()),
+        "quaternion_norm_error": quaternion_norm_error(solution.states),
+        "quaternion_norm_error_dense": quaternion_norm_error(x_dense),
+        "time": summary["time"],
+        "trajectory": {
+            "t": solution.times.tolist(),
+            "x": solution.states.tolist(),
+            "u": solution.controls.tolist(),
+        },
+    }
 
 
 def initial_mesh(path: GridPath, init: str, points: int, model: Crazyflie = CRAZYFLIE) -> Mesh:

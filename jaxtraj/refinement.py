@@ -305,6 +305,16 @@ class Refinement:
         """Refinement iterations (solves); IPOPT's are ``stats["ipopt_iterations"]``."""
         return len(self.history)
 
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data (JSON-ready): ``success``, ``stop_reason``, ``refinement_iterations`` and the
+        ``history`` (:meth:`IterationRecord.as_dict` each); the solutions are not in it."""
+        return {
+            "success": self.success,
+            "stop_reason": self.stop_reason,
+            "refinement_iterations": self.iterations,
+            "history": [r.as_dict() for r in self.history],
+        }
+
     @property
     def stats(self) -> dict[str, Any]:
         """What the loop cost, summed over its solves: ``refinement_iterations``,

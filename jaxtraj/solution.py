@@ -166,8 +166,9 @@ class Solution:
             **{f"{kind}_calls": n for kind, n in self.callback_calls.items()},
         }
 
-    def summary(self) -> dict[str, Any]:
-        """Plain-data summary (JSON-ready) without the trajectory."""
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data (JSON-ready), without the trajectory: status, objective and criterion,
+        ``t_f``, ``nlp_iterations``, the mesh, the NLP sizes, the :class:`Metrics` and ``time``."""
         return {
             "success": self.success,
             "status": self.status,

@@ -132,7 +132,7 @@ def run_config(
     row = {
         **base_row(config, "ok" if result.success else result.refinement.stop_reason, result.time["total_s"]),
         "iterations": result.refinement.iterations,
-        "ipopt_iterations": sum(r.nlp_iterations for r in result.refinement.history),
+        "ipopt_iterations": result.refinement.stats["ipopt_iterations"],
         "criterion": m["criterion"],
         "abs_error": m["abs_error"],
         "sum_violation": m["sum_violation"],
