@@ -212,3 +212,34 @@ def test_mesh_point_layout_and_time_map():
     np.testing.assert_allclose(times[1], 0.5 * (1 - np.cos(np.pi / 3)))  # tau = -cos(pi/3) in [0, 1]
     seg, tau = mesh.locate(times, breaks)
     np.testing.assert_allclose(Mesh.time_of(seg, tau, breaks), times, atol=1e-15)  # locate inverts time_of
+
+
+@pytest.mark.parametrize("segments", [1, 2, 6])
+def test_t_f_meets_only_the_duration_ties_on_a_psem_mesh(problem, segments):
+    """With fixed fractions and S > 1 segments, t_f's Jacobian column holds the S duration ties
+    only, each defect row meets one time variable, its own segment's duration, and a tie row is
+    ``h_k - s_k t_f``; one segment keeps ``theta = t_f`` in the defect rows (the PSM NLP)."""
+    mesh = Mesh((15,) * (segments - 1) + (12,), np.arange(1, segments + 1))
+    nlp = build_nlp(problem, mesh)
+    nw = problem.n_states + problem.n_controls
+    time_cols = nlp.jacobian_cols >= nlp.n_nodes * nw
+    defect_time = time_cols & (nlp.jacobian_rows < nlp.n_defects)
+    tf_col = nlp.n_variables - 1
+    rows, cols = nlp.jacobian_rows, nlp.jacobian_cols
+    if segments == 1:
+        assert nlp.n_variables == nlp.n_nodes * nw + 1 and nlp.n_constraints == nlp.n_defects + nlp.n_path_rows
+        assert np.array_equal(np.unique(rows[defect_time]), np.arange(nlp.n_defects))
+        return
+    ties = np.arange(nlp.n_constraints - segments, nlp.n_constraints)
+    assert np.array_equal(np.sort(rows[cols == tf_col]), ties)
+    point_of_row = rows[defect_time] // problem.n_states
+    segment_of_col = cols[defect_time] - nlp.n_nodes * nw
+    assert np.array_equal(segment_of_col, mesh.point_segment[point_of_row])  # its own duration only
+    assert np.unique(point_of_row).size == mesh.n_points
+    shares = np.arange(1, segments + 1) / np.arange(1, segments + 1).sum()
+    theta = np.concatenate([shares * 3.0, [3.0]])  # durations that are t_f = 3 s's shares: ties hold
+    z = np.concatenate([np.zeros(nlp.n_nodes * nw), theta]) / nlp.z_scale
+    g = nlp.objective_and_constraints(z)[1]
+    np.testing.assert_allclose(g[ties], 0.0, atol=1e-15)
+    assert np.array_equal(nlp.constraint_lower[ties], np.zeros(segments))
+    assert np.array_equal(nlp.constraint_upper[ties], np.zeros(segments))
