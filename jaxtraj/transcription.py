@@ -12,11 +12,12 @@ The break times are a linear map of ``theta``, ``T = B theta``:
   (``s_k`` its share). The NLP is the same; its sparsity is not. With ``t_f`` in every defect
   row (``h_k / 2 f``) the Jacobian has one dense column, coupling every segment's KKT block to
   every other's; with the durations, each block holds its own ``h_k`` and ``t_f`` meets only the
-  ``S`` tie rows. Measured on random_columns from the position guess, 15 points per segment,
-  fixed-mesh solves: time per IPOPT iteration 0.054 -> 0.025 s at 3 segments, 0.12 -> 0.053 s
-  at 6 and 0.38 -> 0.13 s at 12, where the solve now converges (214 iterations; before it
-  stopped at the 60 s cap). At 24 segments MUMPS still storms in late iterations, later than
-  before (``bench/bench_psem_scaling.py``);
+  ``S`` tie rows. Measured on fixed meshes of 15 points per segment from the position guess
+  (``bench/results/psem_scaling.md``): over the first 30 IPOPT iterations 0.58-1.07x the time
+  per iteration at 3-24 segments; over whole solves on random_columns 0.12 -> 0.053 s at 6
+  segments and 0.38 -> 0.13 s at 12, where the solve now converges (214 iterations; before, it
+  stopped at the 60 s cap). The late-iteration storms remain at 48 segments, and late in long
+  solves at 24;
 * free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``.
 
 Where we differ from free break times, and why: with them the NLP lets a segment shrink to
