@@ -2,7 +2,7 @@
 
 For each case the NLP is transcribed once by jaxtraj; CasADi then rebuilds *the same* NLP
 symbolically — same scaled variables ``z_hat``, same differentiation matrices, quadrature
-weights, break-time map, bounds, constraint order and minimum-share rows, the UAV dynamics,
+weights, break-time map, bounds, constraint order and time rows, the UAV dynamics,
 criterion with the time weight and scaled obstacle rows re-written in CasADi SX — and both start
 IPOPT from the same point (the position guess through the world's stored Lazy Theta* path, or
 with ``--guess simple`` the simple guess on 15 and 30 points) with the same options
@@ -93,8 +93,8 @@ def casadi_solver(nlp, options: dict):
     diff = ca.DM(a.diff.tocoo().astype(float))
     defects = w[:nx, :] @ diff.T - f[:, node] * ca.repmat(half_h.T, nx, 1)  # (nx, P): column p = point p
     g = [ca.vec(defects), ca.vec(h)]
-    if a.ordering.size:
-        g.append(ca.DM(a.ordering) @ theta)
+    if a.time_rows.size:  # segment shares (free break times) or duration ties (fixed fractions)
+        g.append(ca.DM(a.time_rows) @ theta)
     objective = ca.dot(half_h * ca.DM(a.quad_weight), ca.vec(cost[0, node])) + prob.time_weight * breaks[-1]
     opts = {"expand": True, "print_time": False, "ipopt": {k: v for k, v in options.items() if k != "sb"}}
     opts["ipopt"]["sb"] = "yes"
