@@ -131,7 +131,7 @@ def discretisation_error(solution: Solution, n_simpson: int = SIMPSON_INTERVALS)
         a = eps[start : start + n - 1]
         mean = a.mean()
         r = a / mean if mean > 0 else np.ones_like(a)
-        times = node_times[mesh.offsets[k] : mesh.offsets[k] + n]
+        times = node_times[mesh.segment_nodes(k)]
         absolute.append(a)
         relative.append(r)
         deflection.append(np.diff(r))

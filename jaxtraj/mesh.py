@@ -100,6 +100,11 @@ class Mesh:
         """Global index of the first node of each segment, shape ``(S,)``."""
         return np.concatenate([[0], np.cumsum(np.asarray(self.points[:-1]) - 1)]).astype(int)
 
+    def segment_nodes(self, k: int) -> slice:
+        """Slice of segment ``k``'s nodes among the mesh's distinct nodes (its junctions included)."""
+        off = int(self.offsets[k])
+        return slice(off, off + self.points[k])
+
     def break_fractions(self) -> np.ndarray:
         """Segment boundaries in [0, 1], shape ``(S + 1,)``."""
         return np.concatenate([[0.0], np.cumsum(self.fractions)])

@@ -127,8 +127,7 @@ class Solution:
 
     def segment_nodes(self, k: int) -> slice:
         """Slice of the nodes of segment ``k`` in ``times``/``states``/``controls``."""
-        off = int(self.mesh.offsets[k])
-        return slice(off, off + self.mesh.points[k])
+        return self.mesh.segment_nodes(k)
 
     def _piecewise(self, values: np.ndarray, t, derivative: bool = False) -> np.ndarray:
         return piecewise(self.mesh, self.break_times, values, t, derivative)
@@ -196,9 +195,8 @@ def piecewise(mesh: Mesh, break_times: np.ndarray, values: np.ndarray, t, deriva
     evaluate = chebyshev.interpolate_derivative if derivative else chebyshev.interpolate
     for k in np.unique(seg):
         sel = seg == k
-        off = int(mesh.offsets[k])
         scale = 2.0 / (break_times[k + 1] - break_times[k]) if derivative else 1.0
-        out[sel] = evaluate(values[off : off + mesh.points[k]], tau[sel]) * scale
+        out[sel] = evaluate(values[mesh.segment_nodes(k)], tau[sel]) * scale
     return out
 
 

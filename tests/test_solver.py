@@ -156,3 +156,9 @@ def test_bad_guess_and_mesh_raise():
     with pytest.raises(ValueError, match="returned states"):
         bad = Guess(1.0, lambda t: np.zeros((len(t), 3)), lambda t: np.zeros((len(t), 1)))
         solve(double_integrator(tf_bounds=(1, 1)), Mesh.single(5), bad)
+
+
+def test_segments_share_their_junction_nodes():
+    mesh = Mesh((4, 5, 6))
+    assert [mesh.segment_nodes(k) for k in range(3)] == [slice(0, 4), slice(3, 8), slice(7, 13)]
+    assert mesh.segment_nodes(2).stop == mesh.n_nodes
