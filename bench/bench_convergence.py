@@ -3,10 +3,10 @@
 Each run is the full pipeline (Lazy Theta* path, guess clipped into the bounds, mesh refinement
 to eps_a,max <= 1e-2 and a collision-free dense check, at most 10 iterations) with a wall-clock
 cap per run. ``--no-dual-warm-start`` and ``--interval-checks 0`` switch off the two convergence
-aids of :class:`~jaxtraj.refinement.RefinementSettings`, to measure what each buys. All runs share
+aids of :class:`~jaxtraj.ocp.RefinementSettings`, to measure what each buys. All runs share
 one process.
 
-Writes ``<out>/convergence[_<tag>].md`` and ``.csv`` (the :data:`jaxtraj.study.COLUMNS` plus the
+Writes ``<out>/convergence[_<tag>].md`` and ``.csv`` (the :data:`jaxtraj.uav.COLUMNS` plus the
 IPOPT iterations of every refinement step) and prints the Markdown.
 
     python bench/bench_convergence.py [--worlds simple,walls] [--time-limit 60] [--tag name]
@@ -21,9 +21,8 @@ import platform
 import sys
 from pathlib import Path
 
-from jaxtraj.cache import enable_compilation_cache
-from jaxtraj.refinement import RefinementSettings
-from jaxtraj.study import COLUMNS, Config, markdown_table, run_grid, write_csv
+from jaxtraj.ocp import RefinementSettings, enable_compilation_cache
+from jaxtraj.uav import COLUMNS, Config, markdown_table, run_grid, write_csv
 from jaxtraj.worlds import available_worlds, load_world
 
 HERE = Path(__file__).resolve().parent

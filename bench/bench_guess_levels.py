@@ -25,9 +25,8 @@ import platform
 import sys
 from pathlib import Path
 
-from jaxtraj.cache import enable_compilation_cache
-from jaxtraj.refinement import RefinementSettings
-from jaxtraj.study import COLUMNS, Config, markdown_table, paper_grid, run_grid, write_csv
+from jaxtraj.ocp import RefinementSettings, enable_compilation_cache
+from jaxtraj.uav import COLUMNS, Config, markdown_table, paper_grid, run_grid, write_csv
 
 HERE = Path(__file__).resolve().parent
 PAPER = HERE / "paper_tables.csv"

@@ -1,6 +1,6 @@
 """Refinement benchmark: the full pipeline (path, guess, mesh refinement) per configuration.
 
-``plan_trajectory`` (through :func:`jaxtraj.study.run_config`) on ``simple2`` and
+``plan_trajectory`` (through :func:`jaxtraj.uav.run_config`) on ``simple2`` and
 ``random_columns`` with PSM and PSEM and the ``simple`` and ``position`` guesses
 (tolerance 1e-2, at most 10 iterations, a wall-clock cap per run so a stuck configuration
 cannot hang the table; capped runs say so). All runs share
@@ -20,16 +20,16 @@ import sys
 import tempfile
 import time
 
-from jaxtraj.refinement import RefinementSettings
-from jaxtraj.study import markdown_table, paper_grid, run_config
+from jaxtraj.ocp import RefinementSettings
+from jaxtraj.uav import markdown_table, paper_grid, run_config
 
 COLUMNS = ("world", "method", "level", "status", "iterations", "criterion", "abs_error", "points",
            "obstacle_violation", "min_clearance_dense", "compile_s", "solve_s", "total_s")  # fmt: skip
 
 COLD_SNIPPET = """
 import time, jaxtraj as jt
-from jaxtraj.cache import enable_compilation_cache
-from jaxtraj.pipeline import plan_trajectory
+from jaxtraj.ocp._cache import enable_compilation_cache
+from jaxtraj.uav._pipeline import plan_trajectory
 import sys
 if sys.argv[1] != "-": enable_compilation_cache(sys.argv[1])
 t = time.perf_counter()

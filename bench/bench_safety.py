@@ -25,10 +25,8 @@ import statistics
 from pathlib import Path
 
 import jaxtraj as jt
-from jaxtraj.pipeline import plan_trajectory
-from jaxtraj.refinement import RefinementSettings
-from jaxtraj.rules import method_named
-from jaxtraj.study import markdown_table
+from jaxtraj.ocp import RefinementSettings, method_named
+from jaxtraj.uav import markdown_table, plan_trajectory
 
 VARIANTS = {"node-only": (False, 0.05), "checks": (True, 0.05), "checks, rho=0": (True, 0.0)}
 COLUMNS = ("world", "method", "variant", "status", "iterations", "ipopt_iterations", "solve_s", "path_rows",

@@ -23,11 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from jaxtraj.execution import TIMING_COLUMNS, run_study
-from jaxtraj.output import to_json, write_text
-from jaxtraj.refinement import RefinementSettings
-from jaxtraj.study import Config
-from jaxtraj.worlds.generate import parse_seeds, suite_worlds
+from jaxtraj._output import to_json, write_text
+from jaxtraj.ocp import RefinementSettings
+from jaxtraj.uav import TIMING_COLUMNS, Config, run_study
+from jaxtraj.worlds import parse_seeds, suite_worlds
 
 LEVELS = ("position", "orientation", "angular_rate+control")
 METHODS = ("psm", "psem")

@@ -6,7 +6,7 @@ weights, break-time map, bounds, constraint order and time rows, the UAV dynamic
 criterion with the time weight and scaled obstacle rows re-written in CasADi SX — and both start
 IPOPT from the same point (the position guess through the world's stored Lazy Theta* path, or
 with ``--guess simple`` the simple guess on 15 and 30 points) with the same options
-(:data:`jaxtraj.ipopt.DEFAULT_OPTIONS`, MUMPS). CasADi's functions are expanded to SX
+(:data:`jaxtraj.ocp.DEFAULT_OPTIONS`, MUMPS). CasADi's functions are expanded to SX
 (``expand=True``, its fastest interpreted mode) and it computes its own exact Hessian.
 
 Reported per case: IPOPT status, iterations, objective and solve wall time of both, their
@@ -37,8 +37,7 @@ except ImportError:  # pragma: no cover
     sys.exit("bench_vs_casadi needs CasADi: pip install -e '.[bench]'")
 
 import jaxtraj as jt
-from jaxtraj.ipopt import DEFAULT_OPTIONS, run_ipopt
-from jaxtraj.solver import build_nlp, initial_point
+from jaxtraj.ocp import DEFAULT_OPTIONS, build_nlp, initial_point, run_ipopt
 
 CASES = [("psm", 1, 15), ("psm", 1, 30), ("psm", 1, 60), ("psem", 4, 15), ("psem", 8, 15)]
 #: the convergence comparison from the simple guess (``--guess simple``): 15 and 30 points

@@ -20,9 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import jaxtraj as jt
-from jaxtraj.refinement import RefinementSettings
-from jaxtraj.rules import method_named
-from jaxtraj.solution import dense_times
+from jaxtraj.ocp import RefinementSettings, dense_times, method_named
 from jaxtraj.worlds import load_world
 
 WORLDS = ("forest", "orchard", "random_spheres")

@@ -5,62 +5,67 @@ follow the same floating-point path (:mod:`jaxtraj._floating_point`; ``JAXTRAJ_N
 opts out), and enables float64 in JAX (the NLP needs it): through ``JAX_ENABLE_X64`` before JAX
 loads, or JAX's config where JAX is loaded already.
 
-The names below load their modules on first use, so that ``import jaxtraj`` and the command
-line's answers to bad input do not wait for JAX (about 2 s).
+The layout: :mod:`jaxtraj.ocp` (the generic CGL solver), :mod:`jaxtraj.uav` (the quadrotor
+problem, guess levels, pipeline and studies), :mod:`jaxtraj.planning` (grid paths) and
+:mod:`jaxtraj.worlds` (scenarios), each a namespace over private modules; the command line is
+:mod:`jaxtraj.cli`. The names below are what a user calls; they load their modules on first use
+(:mod:`jaxtraj._lazy`), so that ``import jaxtraj`` and the command line's answers to bad input do
+not wait for JAX (about 2 s).
 """
 
-import importlib as _importlib
 import os as _os
 import sys as _sys
 from typing import TYPE_CHECKING
 
 from ._floating_point import pin_floating_point
+from ._lazy import lazy_exports
 
 pin_floating_point()
 _os.environ["JAX_ENABLE_X64"] = "1"
 if "jax" in _sys.modules:
     _sys.modules["jax"].config.update("jax_enable_x64", True)
 
-#: public name -> the module that defines it
+#: public name -> the namespace that defines it (the subpackages: :mod:`jaxtraj.ocp`, the generic
+#: solver; :mod:`jaxtraj.uav`, the UAV application; :mod:`jaxtraj.worlds`, the scenarios)
 _EXPORTS = {
-    "enable_compilation_cache": "cache",
-    "CheckPoints": "checks",
-    "dense_check": "checks",
-    "Guess": "guess",
-    "GuessSpec": "guess_spec",
-    "constrain": "guess",
-    "simple_guess": "guess",
-    "path_guess": "levels",
-    "ErrorReport": "error",
-    "discretisation_error": "error",
-    "IpoptIterate": "ipopt",
-    "OptionError": "ipopt",
-    "Mesh": "mesh",
+    "AlgebraicPoints": "ocp",
+    "CheckPoints": "ocp",
+    "constrain": "ocp",
+    "dense_check": "ocp",
+    "dense_times": "ocp",
+    "discretisation_error": "ocp",
+    "enable_compilation_cache": "ocp",
+    "ErrorReport": "ocp",
+    "Guess": "ocp",
+    "IpoptIterate": "ocp",
+    "IterationRecord": "ocp",
+    "Mesh": "ocp",
     "OCP": "ocp",
-    "StopReason": "results",
-    "PlanResult": "pipeline",
-    "make_guess": "levels",
-    "plan_trajectory": "pipeline",
-    "CRAZYFLIE": "quadrotor",
-    "Crazyflie": "quadrotor",
-    "IterationRecord": "refinement",
-    "Refinement": "refinement",
-    "RefinementSettings": "refinement",
-    "refine": "refinement",
-    "PSM": "rules",
-    "PSEM": "rules",
-    "AlgebraicPoints": "rules",
-    "PaperPoints": "rules",
-    "Solution": "solution",
-    "dense_times": "solution",
-    "solve": "solver",
+    "OptionError": "ocp",
+    "PaperPoints": "ocp",
+    "PSEM": "ocp",
+    "PSM": "ocp",
+    "refine": "ocp",
+    "Refinement": "ocp",
+    "RefinementSettings": "ocp",
+    "simple_guess": "ocp",
+    "Solution": "ocp",
+    "solve": "ocp",
+    "StopReason": "ocp",
+    "GuessSpec": "uav",
+    "make_guess": "uav",
+    "path_guess": "uav",
+    "plan_trajectory": "uav",
+    "PlanResult": "uav",
+    "run_study": "uav",
+    "summarise": "uav",
     "uav_problem": "uav",
-    "World": "worlds",
+    "CRAZYFLIE": "uav.quadrotor",
+    "Crazyflie": "uav.quadrotor",
     "available_worlds": "worlds",
+    "generate_world": "worlds",
     "load_world": "worlds",
-    "generate_world": "worlds.generate",
-    "run_study": "execution",
-    "summarise": "summary",
+    "World": "worlds",
 }
 
 __all__ = [
@@ -103,39 +108,37 @@ __all__ = [
     "summarise",
     "uav_problem",
 ]  # == sorted(_EXPORTS); tests/test_api.py checks it
-if TYPE_CHECKING:  # the names for static analysis; at run time __getattr__ loads them on first use
-    from .cache import enable_compilation_cache
-    from .checks import CheckPoints, dense_check
-    from .error import ErrorReport, discretisation_error
-    from .execution import run_study
-    from .guess import Guess, constrain, simple_guess
-    from .guess_spec import GuessSpec
-    from .ipopt import IpoptIterate, OptionError
-    from .levels import make_guess, path_guess
-    from .mesh import Mesh
-    from .ocp import OCP
-    from .pipeline import PlanResult, plan_trajectory
-    from .quadrotor import CRAZYFLIE, Crazyflie
-    from .refinement import IterationRecord, Refinement, RefinementSettings, refine
-    from .results import StopReason
-    from .rules import PSEM, PSM, AlgebraicPoints, PaperPoints
-    from .solution import Solution, dense_times
-    from .solver import solve
-    from .summary import summarise
-    from .uav import uav_problem
-    from .worlds import World, available_worlds, load_world
-    from .worlds.generate import generate_world
+if TYPE_CHECKING:  # the names for static analysis; at run time they load on first use
+    from .ocp import (
+        OCP,
+        PSEM,
+        PSM,
+        AlgebraicPoints,
+        CheckPoints,
+        ErrorReport,
+        Guess,
+        IpoptIterate,
+        IterationRecord,
+        Mesh,
+        OptionError,
+        PaperPoints,
+        Refinement,
+        RefinementSettings,
+        Solution,
+        StopReason,
+        constrain,
+        dense_check,
+        dense_times,
+        discretisation_error,
+        enable_compilation_cache,
+        refine,
+        simple_guess,
+        solve,
+    )
+    from .uav import GuessSpec, PlanResult, make_guess, path_guess, plan_trajectory, run_study, summarise, uav_problem
+    from .uav.quadrotor import CRAZYFLIE, Crazyflie
+    from .worlds import World, available_worlds, generate_world, load_world
 
 __version__ = "0.1.0"
 
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        value = getattr(_importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

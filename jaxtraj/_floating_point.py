@@ -23,7 +23,7 @@ Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless alrea
   took the same time within the machine's noise with one thread as with two.
 
 This does not make a fragile solve robust (the refinement loop's aids do that, see
-:mod:`jaxtraj.refinement`); it is meant to make a result the same bits on other CPUs of the family
+:mod:`jaxtraj.ocp._refine`); it is meant to make a result the same bits on other CPUs of the family
 (verified only on one Intel Xeon, where it changes the iteration path and repeats exactly; no
 second CPU type was available). It has no
 effect on a library already loaded when jaxtraj is imported (import jaxtraj before NumPy or JAX

@@ -33,7 +33,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .guess_spec import LEVELS, GuessSpec  # light: no JAX, so bad specs are answered at once
+from .uav import LEVELS, GuessSpec  # light: no JAX, so bad specs are answered at once
 
 __all__ = [
     "main",
@@ -70,7 +70,7 @@ def _ipopt_option(text: str) -> tuple[str, str]:
     if "=" not in text or not text.split("=", 1)[0]:
         raise argparse.ArgumentTypeError(f"IPOPT option must be KEY=VALUE, got {text!r}")
     key, value = text.split("=", 1)
-    return key, value  # typed by jaxtraj.ipopt.check_options, as IPOPT wants it
+    return key, value  # typed by jaxtraj.ocp.check_options, as IPOPT wants it
 
 
 def _number(kind: str) -> Callable[[str], float]:
@@ -331,7 +331,7 @@ class _Heartbeat:
 
 
 def _check_outputs(args) -> None:
-    from .output import check_writable
+    from ._output import check_writable
 
     for flag in ("json", "csv"):
         if getattr(args, flag, None):
@@ -352,7 +352,7 @@ def _load_world(args, *, trajectory: bool):
 
 def _write_json(path: Path | None, report: dict) -> None:
     if path:
-        from .output import to_json, write_text
+        from ._output import to_json, write_text
 
         write_text(path, to_json(report))
         print(f"wrote {path}")
@@ -362,17 +362,9 @@ def _solve(args, ready: Callable[[], None]) -> int:
     _check_outputs(args)
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
     from . import _interrupt
-    from .checks import dense_check
-    from .ipopt import check_options
-    from .levels import make_guess
-    from .mesh import Mesh
-    from .pipeline import solution_report
+    from .ocp import Mesh, RefinementSettings, StopReason, check_options, check_size, dense_check, solve
     from .planning import plan
-    from .refinement import RefinementSettings
-    from .results import StopReason
-    from .solver import solve
-    from .transcription import check_size
-    from .uav import uav_problem
+    from .uav import make_guess, solution_report, uav_problem
 
     GuessSpec(args.guess, args.control)  # checks the pair
     options: dict[str, Any] = {"hessian_approximation": args.hessian, **dict(args.ipopt)}
@@ -407,20 +399,19 @@ def _solve(args, ready: Callable[[], None]) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     if args.plot:
-        from .plot import plot_trajectory_xy, save
+        from .uav import plot_trajectory_xy, save_plot
 
         waypoints = None if args.guess == "simple" else path.waypoints_m
-        print(f"wrote {save(plot_trajectory_xy(solution, world, waypoints=waypoints), args.plot)}")
+        print(f"wrote {save_plot(plot_trajectory_xy(solution, world, waypoints=waypoints), args.plot)}")
     return EXIT_OK if report["success"] else EXIT_FAILED
 
 
 def _plan(args, ready: Callable[[], None]) -> int:
     _check_outputs(args)
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
-    from .pipeline import check_plan, plan_trajectory
-    from .quadrotor import CRAZYFLIE
-    from .refinement import RefinementSettings
-    from .rules import method_named, points_rule_named
+    from .ocp import RefinementSettings, method_named, points_rule_named
+    from .uav import check_plan, plan_trajectory
+    from .uav.quadrotor import CRAZYFLIE
 
     settings = RefinementSettings(
         tolerance=args.tol, max_iterations=args.max_iterations, time_limit_s=args.time_limit,
@@ -473,17 +464,17 @@ def _plan(args, ready: Callable[[], None]) -> int:
     if stop == "interrupted":
         return EXIT_INTERRUPTED
     if args.plot:
-        from .plot import plot_plan, save
+        from .uav import plot_plan, save_plot
 
-        print(f"wrote {save(plot_plan(result), args.plot)}")
+        print(f"wrote {save_plot(plot_plan(result), args.plot)}")
     return EXIT_OK if result.success else EXIT_FAILED
 
 
 def _levels(args, ready: Callable[[], None]) -> int:
     _check_outputs(args)
     world = _load_world(args, trajectory=True)  # before JAX loads: a bad world is answered at once
-    from .refinement import RefinementSettings
-    from .study import Config, markdown_table, run_grid, write_csv
+    from .ocp import RefinementSettings
+    from .uav import Config, markdown_table, run_grid, write_csv
 
     for spec in args.levels:
         GuessSpec.parse(spec)  # bad specs fail before anything runs
@@ -516,10 +507,10 @@ def _levels(args, ready: Callable[[], None]) -> int:
     if any(r["status"] == "interrupted" for r in rows) or len(rows) < len(configs):
         return EXIT_INTERRUPTED
     if args.plot:
-        from .plot import plot_trajectories, save
+        from .uav import plot_trajectories, save_plot
 
         labels = [f"{r['method']} {r['level']}" for r in rows]
-        print(f"wrote {save(plot_trajectories(results, labels=labels, columns=len(args.methods)), args.plot)}")
+        print(f"wrote {save_plot(plot_trajectories(results, labels=labels, columns=len(args.methods)), args.plot)}")
     return EXIT_OK if all(r["status"] == "ok" for r in rows) else EXIT_FAILED
 
 
@@ -536,9 +527,9 @@ def _path(args, ready: Callable[[], None]) -> int:
     )
     _write_json(args.json, path.as_dict())
     if args.plot:
-        from .plot import plot_path, save
+        from .uav import plot_path, save_plot
 
-        print(f"wrote {save(plot_path(path, world), args.plot)}")
+        print(f"wrote {save_plot(plot_path(path, world), args.plot)}")
     return EXIT_OK
 
 
@@ -558,8 +549,8 @@ def _worlds(args, ready: Callable[[], None]) -> int:
 
 
 def _generate(args, ready: Callable[[], None]) -> int:
-    from .output import check_writable
-    from .worlds.generate import generate_world, parse_seeds, write_world
+    from ._output import check_writable
+    from .worlds import generate_world, parse_seeds, write_world
 
     seeds = parse_seeds(args.seeds)
     one_file = len(seeds) == 1 and args.out.suffix == ".json"
@@ -600,15 +591,13 @@ def _study(args, ready: Callable[[], None]) -> int:
                 raise WorldError(f"two worlds are named {world.name!r}")
             worlds[world.name] = content
     else:
-        from .worlds.generate import SUITES, parse_seeds, suite_worlds
+        from .worlds import SUITES, parse_seeds, suite_worlds
 
         if args.suite not in SUITES:
             raise _UsageError(f"unknown suite {args.suite!r}; use one of {sorted(SUITES)}")
         worlds = suite_worlds(args.suite, parse_seeds(args.seeds or "0:10"))
-    from .execution import RUN_COLUMNS, dask_available, run_study
-    from .refinement import RefinementSettings
-    from .study import Config
-    from .summary import write_tables
+    from .ocp import RefinementSettings
+    from .uav import RUN_COLUMNS, Config, dask_available, run_study, write_tables
 
     if args.out.exists() and not args.out.is_dir():
         raise _UsageError(f"--out {args.out}: is a file; a study writes a directory")
@@ -632,11 +621,10 @@ def _study(args, ready: Callable[[], None]) -> int:
                      cache_dir=False if args.no_cache else args.cache_dir, progress=not args.quiet)  # fmt: skip
     summary, paths = write_tables(args.out, rows, RUN_COLUMNS)
     if rows:
-        from .plot import plot_study, save
+        from .uav import plot_study, save_plot
 
-        paths.append(save(plot_study(summary, rows), args.out / "study.png"))
-    from .study import markdown_table
-    from .summary import SUMMARY_COLUMNS
+        paths.append(save_plot(plot_study(summary, rows), args.out / "study.png"))
+    from .uav import SUMMARY_COLUMNS, markdown_table
 
     print(markdown_table(summary, SUMMARY_COLUMNS))
     print("wrote " + ", ".join(map(str, paths)))
@@ -674,7 +662,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise KeyboardInterrupt
         started[0] = True
         if args.command in ("solve", "plan", "levels", "study") and not args.no_cache:
-            from .cache import enable_compilation_cache
+            from .ocp import enable_compilation_cache
 
             enable_compilation_cache()
 

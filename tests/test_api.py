@@ -5,7 +5,11 @@ import inspect
 import pytest
 
 import jaxtraj as jt
-from jaxtraj.study import Config, run_config
+import jaxtraj.ocp
+import jaxtraj.planning
+import jaxtraj.uav
+import jaxtraj.worlds
+from jaxtraj.uav import Config, run_config
 
 #: entry point -> how many leading parameters may be positional
 POSITIONAL = {
@@ -22,10 +26,26 @@ POSITIONAL = {
 }
 
 
-def test_every_exported_name_resolves():
-    assert jt.__all__ == sorted(jt._EXPORTS)  # the literal list (for static analysis) is the lazy table
+NAMESPACES = [jt, jt.ocp, jt.uav, jt.planning, jt.worlds]
+
+
+@pytest.mark.parametrize("namespace", NAMESPACES, ids=lambda m: m.__name__)
+def test_every_exported_name_resolves(namespace):
+    assert namespace.__all__ == sorted(namespace._EXPORTS)  # the literal list (for static analysis) is the lazy table
+    for name in namespace.__all__:
+        assert getattr(namespace, name) is not None, name
+    assert set(namespace.__all__) <= set(dir(namespace))
+    with pytest.raises(AttributeError, match="has no attribute 'nonexistent'"):
+        _ = namespace.nonexistent
+
+
+def test_the_top_level_names_are_the_namespaces_objects():
+    """``jaxtraj`` only gathers: each of its names is the very object its namespace exports."""
     for name in jt.__all__:
-        assert getattr(jt, name) is not None, name
+        homes = [m for m in NAMESPACES[1:] if name in m.__all__]
+        assert homes or name in {"CRAZYFLIE", "Crazyflie"}, name
+        assert all(getattr(m, name) is getattr(jt, name) for m in homes), name
+    assert jt.CRAZYFLIE is jt.uav.quadrotor.CRAZYFLIE
 
 
 @pytest.mark.parametrize("function", list(POSITIONAL), ids=lambda f: f.__name__)
@@ -48,7 +68,7 @@ def test_a_positional_option_is_refused():
 def test_stop_reasons_are_plain_strings_in_json_with_messages():
     import json
 
-    from jaxtraj.output import to_json
+    from jaxtraj._output import to_json
 
     assert json.loads(to_json({"stop_reason": jt.StopReason.TOLERANCE})) == {"stop_reason": "tolerance"}
     assert jt.StopReason("max_points") is jt.StopReason.MAX_POINTS and f"{jt.StopReason.COLLISION}" == "collision"

@@ -20,6 +20,7 @@ import pytest
 from helpers import double_integrator
 
 from jaxtraj import OCP, PSM, Mesh, _interrupt, load_world, solve
+from jaxtraj._output import strict, to_json, write_text
 from jaxtraj.cli import (
     EXIT_FAILED,
     EXIT_INTERNAL,
@@ -30,13 +31,9 @@ from jaxtraj.cli import (
     _parser,
     main,
 )
-from jaxtraj.ipopt import IpoptIterate, OptionError, check_options
-from jaxtraj.output import strict, to_json, write_text
-from jaxtraj.pipeline import plan_trajectory
+from jaxtraj.ocp import MAX_NLP_BYTES, IpoptIterate, OptionError, RefinementSettings, check_options, nlp_bytes, refine
 from jaxtraj.planning import segment_clearance
-from jaxtraj.refinement import RefinementSettings, refine
-from jaxtraj.transcription import MAX_NLP_BYTES, nlp_bytes
-from jaxtraj.uav import DEFAULT_TIME_WEIGHT, keep_out_excess, uav_problem
+from jaxtraj.uav import DEFAULT_TIME_WEIGHT, keep_out_excess, plan_trajectory, uav_problem
 from jaxtraj.worlds import WorldError, data_dir, world_from_dict
 
 
@@ -335,12 +332,12 @@ def test_help_and_defaults():
 
 
 def test_internal_error_is_one_line_exit_3_and_debug_shows_it(monkeypatch, capsys):
-    import jaxtraj.solver
+    import jaxtraj.ocp
 
     def broken(*args, **kwargs):
         raise ZeroDivisionError("something inside broke")
 
-    monkeypatch.setattr(jaxtraj.solver, "solve", broken)
+    monkeypatch.setattr(jaxtraj.ocp, "solve", broken)
     rc, out, err = run_cli(["solve", "--world", "simple2", "--points", "5", "--no-cache", "--quiet"], capsys)
     assert rc == EXIT_INTERNAL
     assert_one_line(err, "jaxtraj: internal error: ZeroDivisionError: something inside broke", "--debug")

@@ -1,0 +1,163 @@
+"""The generic optimal-control core: Chebyshev pseudospectral (CGL) transcription, IPOPT, refinement.
+
+It knows nothing about quadrotors, grid maps or worlds (``tests/test_layout.py`` checks the
+import boundary). The layers, each a private module:
+
+- ``_problem``: :class:`OCP`, the problem description (dynamics, cost, bounds, path
+  constraints, boundary states, free final time);
+- ``chebyshev``: CGL nodes, differentiation and quadrature (a public namespace of formulas);
+- ``_mesh``: :class:`Mesh`, the segments' break fractions and points, which owns the segment
+  indexing;
+- ``_kernels``: the per-node JAX kernels and their sparse block patterns;
+- ``_transcription``: the NLP (:class:`NLP`, :class:`NLPArrays`) and its exact sparse
+  derivatives;
+- ``_ipopt``: the cyipopt run, options and the iterate record;
+- ``_guess``, ``_solve``, ``_warmstart``, ``_solution``: initial guesses, :func:`solve`,
+  the warm start of a refined mesh and the :class:`Solution`;
+- ``_checks``, ``_error``: the dense constraint check between the nodes and the
+  discretisation-error evaluator;
+- ``_rules``, ``_refine``: the refinement rules as objects (:class:`PSM`, :class:`PSEM`,
+  :class:`AlgebraicPoints`, :class:`PaperPoints`) and :func:`refine`;
+- ``_results``: :class:`StopReason`, the one vocabulary of outcomes;
+- ``_cache``: the persistent XLA compilation cache switch.
+"""
+
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+#: public name -> the private module that defines it
+_EXPORTS = {
+    "default_cache_dir": "_cache",
+    "enable_compilation_cache": "_cache",
+    "CheckPoints": "_checks",
+    "dense_check": "_checks",
+    "interval_checks": "_checks",
+    "path_excess": "_checks",
+    "RequiredRows": "_checks",
+    "discretisation_error": "_error",
+    "ErrorReport": "_error",
+    "simpson_weights": "_error",
+    "constrain": "_guess",
+    "Guess": "_guess",
+    "simple_guess": "_guess",
+    "check_options": "_ipopt",
+    "DEFAULT_OPTIONS": "_ipopt",
+    "IpoptIterate": "_ipopt",
+    "OptionError": "_ipopt",
+    "run_ipopt": "_ipopt",
+    "compilation_count": "_kernels",
+    "Mesh": "_mesh",
+    "MIN_POINTS": "_mesh",
+    "OCP": "_problem",
+    "IterationRecord": "_refine",
+    "refine": "_refine",
+    "Refinement": "_refine",
+    "RefinementSettings": "_refine",
+    "StopReason": "_results",
+    "AlgebraicPoints": "_rules",
+    "check_method": "_rules",
+    "MeshRule": "_rules",
+    "method_named": "_rules",
+    "PaperPoints": "_rules",
+    "points_rule_named": "_rules",
+    "points_to_add": "_rules",
+    "PointsRule": "_rules",
+    "PSEM": "_rules",
+    "PSM": "_rules",
+    "bound_excess": "_solution",
+    "dense_times": "_solution",
+    "Solution": "_solution",
+    "build_nlp": "_solve",
+    "initial_point": "_solve",
+    "solve": "_solve",
+    "check_size": "_transcription",
+    "MAX_NLP_BYTES": "_transcription",
+    "NLP": "_transcription",
+    "nlp_bytes": "_transcription",
+    "NLPArrays": "_transcription",
+    "transcribe": "_transcription",
+    "carry_multipliers": "_warmstart",
+}
+
+__all__ = [
+    "AlgebraicPoints",
+    "CheckPoints",
+    "DEFAULT_OPTIONS",
+    "ErrorReport",
+    "Guess",
+    "IpoptIterate",
+    "IterationRecord",
+    "MAX_NLP_BYTES",
+    "MIN_POINTS",
+    "Mesh",
+    "MeshRule",
+    "NLP",
+    "NLPArrays",
+    "OCP",
+    "OptionError",
+    "PSEM",
+    "PSM",
+    "PaperPoints",
+    "PointsRule",
+    "Refinement",
+    "RefinementSettings",
+    "RequiredRows",
+    "Solution",
+    "StopReason",
+    "bound_excess",
+    "build_nlp",
+    "carry_multipliers",
+    "check_method",
+    "check_options",
+    "check_size",
+    "compilation_count",
+    "constrain",
+    "default_cache_dir",
+    "dense_check",
+    "dense_times",
+    "discretisation_error",
+    "enable_compilation_cache",
+    "initial_point",
+    "interval_checks",
+    "method_named",
+    "nlp_bytes",
+    "path_excess",
+    "points_rule_named",
+    "points_to_add",
+    "refine",
+    "run_ipopt",
+    "simple_guess",
+    "simpson_weights",
+    "solve",
+    "transcribe",
+]  # == sorted(_EXPORTS); tests/test_api.py checks it
+if TYPE_CHECKING:  # the names for static analysis; at run time they load on first use
+    from ._cache import default_cache_dir, enable_compilation_cache
+    from ._checks import CheckPoints, RequiredRows, dense_check, interval_checks, path_excess
+    from ._error import ErrorReport, discretisation_error, simpson_weights
+    from ._guess import Guess, constrain, simple_guess
+    from ._ipopt import DEFAULT_OPTIONS, IpoptIterate, OptionError, check_options, run_ipopt
+    from ._kernels import compilation_count
+    from ._mesh import MIN_POINTS, Mesh
+    from ._problem import OCP
+    from ._refine import IterationRecord, Refinement, RefinementSettings, refine
+    from ._results import StopReason
+    from ._rules import (
+        PSEM,
+        PSM,
+        AlgebraicPoints,
+        MeshRule,
+        PaperPoints,
+        PointsRule,
+        check_method,
+        method_named,
+        points_rule_named,
+        points_to_add,
+    )
+    from ._solution import Solution, bound_excess, dense_times
+    from ._solve import build_nlp, initial_point, solve
+    from ._transcription import MAX_NLP_BYTES, NLP, NLPArrays, check_size, nlp_bytes, transcribe
+    from ._warmstart import carry_multipliers
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,0 +1,371 @@
+"""cyipopt adapter: hands an :class:`~jaxtraj.ocp.NLP` to IPOPT.
+
+cyipopt does not pass IPOPT's ``new_x`` flag, so the objective/constraint values and the
+gradient/Jacobian values are each cached for the last ``x`` they were computed at.
+Time spent inside the callbacks is accumulated so that benchmarks can report the share of
+solve time that is ours versus IPOPT's (linear algebra in MUMPS).
+
+Options are checked against IPOPT's own option list before any work starts
+(:func:`check_options`): each is set on a one-variable probe problem, so IPOPT itself judges
+the name, the type and the range, and its reason becomes the error message.
+
+A stop requested by Ctrl-C (:mod:`jaxtraj._interrupt`) ends the solve at the next iteration,
+through IPOPT's intermediate callback, with ``User_Requested_Stop``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import cyipopt  # the wheel ships no type stubs: pyright cannot see cyipopt.Problem
+import numpy as np
+
+from .. import _interrupt
+from ._transcription import NLP
+
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "IpoptIterate",
+    "IpoptResult",
+    "OptionError",
+    "check_options",
+    "run_ipopt",
+    "SUCCESS_STATUSES",
+]
+
+#: Options we set unless the caller overrides them.
+DEFAULT_OPTIONS: dict[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-8,
+    "max_iter": 1000,
+    "mu_strategy": "adaptive",
+    "nlp_scaling_method": "gradient-based",
+    "linear_solver": "mumps",
+}
+
+#: IPOPT's ApplicationReturnStatus names, for codes cyipopt has no message for
+STATUS_NAMES = {
+    0: "Solve_Succeeded", 1: "Solved_To_Acceptable_Level", 2: "Infeasible_Problem_Detected",
+    3: "Search_Direction_Becomes_Too_Small", 4: "Diverging_Iterates", 5: "User_Requested_Stop",
+    6: "Feasible_Point_Found", -1: "Maximum_Iterations_Exceeded", -2: "Restoration_Failed",
+    -3: "Error_In_Step_Computation", -4: "Maximum_CpuTime_Exceeded", -5: "Maximum_WallTime_Exceeded",
+    -10: "Not_Enough_Degrees_Of_Freedom", -11: "Invalid_Problem_Definition", -12: "Invalid_Option",
+    -13: "Invalid_Number_Detected", -100: "Unrecoverable_Exception", -101: "NonIpopt_Exception_Thrown",
+    -102: "Insufficient_Memory", -199: "Internal_Error",
+}  # fmt: skip
+
+#: IPOPT return codes counted as success: 0 Solve_Succeeded. (1, "Solved to acceptable
+#: level", is reported as not successful: the result did not meet the requested tolerance.)
+SUCCESS_STATUSES = (0,)
+#: the linear solvers this build of IPOPT has (cyipopt-wheels bundles MUMPS only; IPOPT accepts
+#: the other names when the option is set and fails only at the first solve)
+LINEAR_SOLVERS = ("mumps",)
+
+
+class OptionError(ValueError):
+    """An IPOPT option IPOPT does not accept (unknown name, wrong type, out of range)."""
+
+
+class _Probe:
+    def objective(self, x):
+        return 0.0
+
+    def gradient(self, x):
+        return np.zeros(1)
+
+    def constraints(self, x):
+        return np.zeros(0)
+
+    def jacobian(self, x):
+        return np.zeros(0)
+
+
+def _captured_add_option(problem: cyipopt.Problem, key: str, value: Any) -> tuple[bool, str]:  # pyright: ignore[reportAttributeAccessIssue]
+    """Set one option; returns whether IPOPT accepted it and what IPOPT printed (on fd 1)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            problem.add_option(key, value)
+            accepted = True
+        except TypeError:
+            accepted = False
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+        sink.seek(0)
+        printed = sink.read().decode(errors="replace")
+    return accepted, printed
+
+
+_TYPE_NAMES = {"Integer": "an integer", "Number": "a number", "String": "a string"}
+
+
+def _reason(printed: str) -> str:
+    """IPOPT's complaint in one line: what is wrong, plus the valid range or settings (a type
+    mismatch starts with "takes")."""
+    raw = [line for line in printed.splitlines() if line.strip()]
+    head = raw[0].strip() if raw else ""
+    if "It is not a valid option" in head:
+        return "unknown option (not in IPOPT 3.14's option list)"
+    wrong_type = re.search(r"of type\s+(\w+), not of type\s+(\w+)", head)
+    if wrong_type:
+        reason = f"takes {_TYPE_NAMES.get(wrong_type.group(1), wrong_type.group(1))}"
+    elif "is not a valid setting" in head:
+        reason = "value not allowed"
+    else:
+        reason = re.sub(r"\s+", " ", head).strip(" .") or "rejected by IPOPT"
+    ranges = [line.strip() for line in raw[1:] if "<=" in line or " < " in line]
+    settings = [line.strip().split(" (")[0] for line in raw[1:] if line.startswith("\t")]
+    if ranges:
+        return f"{reason} (valid: {ranges[-1].replace('(', 'default ').replace(')', '').strip()})"
+    if settings:
+        return f"{reason} (valid settings: {', '.join(settings)})"
+    return reason
+
+
+def _candidates(value: Any) -> list[Any]:
+    """The typed values to offer IPOPT for ``value``, most likely first."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str, np.integer, np.floating)):
+        raise TypeError(type(value).__name__)
+    if isinstance(value, (int, np.integer)):
+        return [int(value), float(value)]
+    if isinstance(value, (float, np.floating)):
+        return [float(value)] + ([int(value)] if float(value).is_integer() else [])
+    text = value.strip()
+    out: list[Any] = []
+    try:
+        out.append(int(text))
+    except ValueError:
+        pass
+    try:
+        out.append(float(text))
+    except ValueError:
+        pass
+    return out + [text]
+
+
+def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """IPOPT options typed as IPOPT wants them, or :class:`OptionError` naming the first bad one.
+
+    Values may be Python numbers or strings (``"60"``, ``"1e-6"``, ``"yes"``, as from a command
+    line); an integer is sent as a Number where IPOPT wants one (``max_wall_time=60``), a string
+    as the type IPOPT accepts. IPOPT judges every option on a probe problem, so the check is its
+    own option list (Ipopt 3.14), ranges and valid settings included.
+
+    Raises:
+        OptionError: one line naming the option and IPOPT's reason.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise OptionError(f"IPOPT options must be a mapping of names to values, got {type(options).__name__}")
+    probe = cyipopt.Problem(n=1, m=0, problem_obj=_Probe(), lb=[0.0], ub=[1.0], cl=[], cu=[])  # pyright: ignore[reportAttributeAccessIssue]
+    typed: dict[str, Any] = {}
+    for key, value in options.items():
+        if not isinstance(key, str) or not key:
+            raise OptionError(f"IPOPT option names are strings, got {key!r}")
+        try:
+            candidates = _candidates(value)
+        except TypeError as exc:
+            raise OptionError(f"IPOPT option {key}: a number or a string is needed, got {exc}") from None
+        reasons = []
+        for candidate in candidates:
+            accepted, printed = _captured_add_option(probe, key, candidate)
+            if accepted:
+                typed[key] = candidate
+                break
+            reasons.append(_reason(printed))
+        else:
+            # the reason that is not a type mismatch says most (unknown name, range, settings)
+            best = next((r for r in reasons if not r.startswith("takes")), reasons[0])
+            raise OptionError(f"IPOPT option {key}={value!r}: {best}")
+        if key == "linear_solver" and typed[key] not in LINEAR_SOLVERS:
+            raise OptionError(
+                f"IPOPT option linear_solver={value!r}: this IPOPT build has {', '.join(LINEAR_SOLVERS)} only"
+            )
+    return typed
+
+
+class IpoptIterate(NamedTuple):
+    """One IPOPT iteration, as its intermediate callback sees it: ``iteration``, ``objective``,
+    primal and dual infeasibility ``inf_pr``/``inf_du``, barrier parameter ``mu``, and the
+    seconds since the solve started (``elapsed_s``)."""
+
+    iteration: int
+    objective: float
+    inf_pr: float
+    inf_du: float
+    mu: float
+    elapsed_s: float
+
+
+@dataclass(frozen=True)
+class IpoptResult:
+    """What IPOPT returned.
+
+    Attributes:
+        z: scaled primal solution, shape ``(n_variables,)``.
+        objective: objective value at ``z``.
+        status: IPOPT ApplicationReturnStatus code; ``message``: its text.
+        iterations: IPOPT iterations.
+        constraint_multipliers, lower_multipliers, upper_multipliers: duals (for warm starts).
+        solve_s: wall time of ``cyipopt.Problem.solve``; callback_s: time inside our callbacks.
+        callback_calls: number of callback invocations by kind.
+    """
+
+    z: np.ndarray
+    objective: float
+    status: int
+    message: str
+    iterations: int
+    constraint_multipliers: np.ndarray
+    lower_multipliers: np.ndarray
+    upper_multipliers: np.ndarray
+    solve_s: float
+    callback_s: float
+    callback_calls: dict[str, int]
+
+    @property
+    def success(self) -> bool:
+        return self.status in SUCCESS_STATUSES
+
+
+class _Callbacks:
+    """The object cyipopt calls; caches values per ``x`` and times itself."""
+
+    def __init__(self, nlp: NLP, monitor: Callable[[IpoptIterate], None] | None = None) -> None:
+        self.nlp = nlp
+        self.monitor = monitor
+        self.started = time.perf_counter()
+        self._fg_key: bytes | None = None
+        self._fg: tuple[float, np.ndarray] | None = None
+        self._gj_key: bytes | None = None
+        self._gj: tuple[np.ndarray, np.ndarray] | None = None
+        self.callback_s = 0.0
+        self.calls = {"objective": 0, "constraints": 0, "gradient": 0, "jacobian": 0, "hessian": 0}
+        self.iterations = 0
+
+    def _values(self, x) -> tuple[float, np.ndarray]:
+        key = x.tobytes()
+        if self._fg is None or key != self._fg_key:
+            self._fg = self.nlp.objective_and_constraints(x)
+            self._fg_key = key
+        return self._fg
+
+    def _derivatives(self, x) -> tuple[np.ndarray, np.ndarray]:
+        key = x.tobytes()
+        if self._gj is None or key != self._gj_key:
+            self._gj = self.nlp.gradient_and_jacobian(x)
+            self._gj_key = key
+        return self._gj
+
+    def _timed(self, kind, fn, *args):
+        start = time.perf_counter()
+        out = fn(*args)
+        self.callback_s += time.perf_counter() - start
+        self.calls[kind] += 1
+        return out
+
+    def objective(self, x):
+        return self._timed("objective", lambda: self._values(x)[0])
+
+    def constraints(self, x):
+        return self._timed("constraints", lambda: self._values(x)[1])
+
+    def gradient(self, x):
+        return self._timed("gradient", lambda: self._derivatives(x)[0])
+
+    def jacobian(self, x):
+        return self._timed("jacobian", lambda: self._derivatives(x)[1])
+
+    def jacobianstructure(self):
+        return self.nlp.jacobian_rows, self.nlp.jacobian_cols
+
+    def hessianstructure(self):
+        return self.nlp.hessian_rows, self.nlp.hessian_cols
+
+    def hessian(self, x, lagrange, obj_factor):
+        return self._timed("hessian", self.nlp.hessian, x, lagrange, obj_factor)
+
+    def intermediate(self, alg_mod, iter_count, obj_value, inf_pr, inf_du, mu, *args):
+        self.iterations = int(iter_count)
+        if self.monitor is not None:
+            elapsed = time.perf_counter() - self.started
+            self.monitor(
+                IpoptIterate(int(iter_count), float(obj_value), float(inf_pr), float(inf_du), float(mu), elapsed)
+            )
+        return not _interrupt.requested()  # False: IPOPT stops with User_Requested_Stop
+
+
+def run_ipopt(
+    nlp: NLP,
+    z0: np.ndarray,
+    options: Mapping[str, Any] | None = None,
+    multipliers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    monitor: Callable[[IpoptIterate], None] | None = None,
+) -> IpoptResult:
+    """Solve ``nlp`` from the scaled initial point ``z0``.
+
+    Args:
+        nlp: the transcribed problem.
+        z0: scaled initial point, shape ``(n_variables,)``; clipped into the bounds.
+        options: IPOPT options, overriding :data:`DEFAULT_OPTIONS`
+            (e.g. ``{"hessian_approximation": "limited-memory"}``).
+        multipliers: ``(constraint, lower, upper)`` multipliers for a warm start; when given,
+            ``warm_start_init_point = yes`` is set unless ``options`` says otherwise.
+        monitor: called with an :class:`IpoptIterate` after every IPOPT iteration.
+
+    Raises:
+        OptionError: an option IPOPT does not accept (see :func:`check_options`).
+    """
+    opts = dict(DEFAULT_OPTIONS)
+    if multipliers is not None:
+        opts.update(warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_mult_bound_push=1e-9)
+    opts.update(check_options(options))
+    callbacks = _Callbacks(nlp, monitor)
+    problem = cyipopt.Problem(  # pyright: ignore[reportAttributeAccessIssue]
+        n=nlp.n_variables,
+        m=nlp.n_constraints,
+        problem_obj=callbacks,
+        lb=nlp.lower,
+        ub=nlp.upper,
+        cl=nlp.constraint_lower,
+        cu=nlp.constraint_upper,
+    )
+    for key, value in opts.items():
+        problem.add_option(key, value)
+    x0 = np.clip(np.asarray(z0, dtype=float), nlp.lower, nlp.upper)
+    kwargs = {}
+    if multipliers is not None:
+        kwargs = {"lagrange": multipliers[0], "zl": multipliers[1], "zu": multipliers[2]}
+    start = callbacks.started = time.perf_counter()
+    z, info = problem.solve(x0, **kwargs)
+    solve_s = time.perf_counter() - start
+    message = info["status_msg"]
+    if isinstance(message, bytes):
+        message = message.decode()
+    if "unknown" in str(message).lower():
+        message = STATUS_NAMES.get(int(info["status"]), f"IPOPT status {int(info['status'])}")
+    return IpoptResult(
+        z=np.asarray(z),
+        objective=float(info["obj_val"]),
+        status=int(info["status"]),
+        message=str(message),
+        iterations=callbacks.iterations,
+        constraint_multipliers=np.asarray(info["mult_g"]),
+        lower_multipliers=np.asarray(info["mult_x_L"]),
+        upper_multipliers=np.asarray(info["mult_x_U"]),
+        solve_s=solve_s,
+        callback_s=callbacks.callback_s,
+        callback_calls=dict(callbacks.calls),
+    )

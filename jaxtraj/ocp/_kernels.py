@@ -1,0 +1,206 @@
+"""Per-node JAX kernels: the only compiled code of the solver.
+
+Everything the NLP needs from the problem's functions is per node: ``f``, ``L``, ``h`` and
+their first and second derivatives with respect to ``w = [x, u]`` (``n_w`` entries). These
+kernels are ``vmap``-ed over a **fixed chunk** of :data:`CHUNK` nodes and compiled once per
+problem (per set of functions and parameter shapes); a mesh of any size is evaluated chunk
+by chunk. So no mesh — and no step of a mesh refinement — ever triggers a compilation; the
+mesh-level linear algebra (differentiation matrices, quadrature, sparsity patterns) is NumPy
+in :mod:`jaxtraj.ocp._transcription`.
+
+The kernels return dense per-node blocks (``n_x x n_w`` Jacobians, ``n_w x n_w`` Hessians);
+the structural sparsity of those blocks is detected once per problem by evaluating them at
+random points (:func:`block_patterns`) and only the structural nonzeros are handed on.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._problem import OCP
+
+__all__ = ["CHUNK", "NodeModel", "node_model", "BlockPatterns", "block_patterns", "cached_block_patterns",
+           "node_values", "node_first", "node_second", "compilation_count"]  # fmt: skip
+
+#: nodes per kernel call; a mesh of M nodes costs ceil(M / CHUNK) calls
+CHUNK = 32
+
+
+@dataclass(frozen=True)
+class NodeModel:
+    """The problem's node functions: the static (hashable) part of the compiled kernels."""
+
+    dynamics: Callable
+    running_cost: Callable
+    path_constraints: Callable | None
+    n_states: int
+    n_controls: int
+    n_path: int
+
+    def split(self, w):
+        return w[: self.n_states], w[self.n_states :]
+
+    def f(self, w, params):
+        x, u = self.split(w)
+        return self.dynamics(x, u, params)
+
+    def cost(self, w, params):
+        x, u = self.split(w)
+        return self.running_cost(x, u, params)
+
+    def path(self, w, params):
+        if self.path_constraints is None:
+            return jnp.zeros((0,), dtype=w.dtype)
+        x, u = self.split(w)
+        return self.path_constraints(x, u, params)
+
+
+def node_model(problem: OCP) -> NodeModel:
+    return NodeModel(
+        problem.dynamics,
+        problem.running_cost,
+        problem.path_constraints,
+        problem.n_states,
+        problem.n_controls,
+        problem.n_path,
+    )
+
+
+@partial(jax.jit, static_argnums=0)
+def _values(model: NodeModel, w, params):
+    return (
+        jax.vmap(model.f, in_axes=(0, None))(w, params),
+        jax.vmap(model.cost, in_axes=(0, None))(w, params),
+        jax.vmap(model.path, in_axes=(0, None))(w, params),
+    )
+
+
+@partial(jax.jit, static_argnums=0)
+def _first(model: NodeModel, w, params):
+    f = jax.vmap(model.f, in_axes=(0, None))(w, params)
+    jf = jax.vmap(jax.jacfwd(model.f), in_axes=(0, None))(w, params)
+    cost, grad_cost = jax.vmap(jax.value_and_grad(model.cost), in_axes=(0, None))(w, params)
+    jh = jax.vmap(jax.jacfwd(model.path), in_axes=(0, None))(w, params)
+    return f, jf, cost, grad_cost, jh
+
+
+@partial(jax.jit, static_argnums=0)
+def _second(model: NodeModel, w, cost_weight, dyn_weight, path_weight, params):
+    def lagrangian(w_j, a_j, lam_j, mu_j):
+        return a_j * model.cost(w_j, params) + lam_j @ model.f(w_j, params) + mu_j @ model.path(w_j, params)
+
+    hess = jax.vmap(jax.hessian(lagrangian))(w, cost_weight, dyn_weight, path_weight)
+    jf = jax.vmap(jax.jacfwd(model.f), in_axes=(0, None))(w, params)
+    grad_cost = jax.vmap(jax.grad(model.cost), in_axes=(0, None))(w, params)
+    return hess, jf, grad_cost
+
+
+def _chunked(kernel, model: NodeModel, per_node: list[np.ndarray], params) -> list[np.ndarray]:
+    """Evaluate ``kernel(model, *chunk, params)`` over all nodes, CHUNK at a time.
+
+    The first array is ``w`` (padded by repeating its last row, always a valid point);
+    the others are multipliers (padded with zeros).
+    """
+    n = per_node[0].shape[0]
+    n_pad = -n % CHUNK
+    padded = [np.concatenate([per_node[0], np.repeat(per_node[0][-1:], n_pad, axis=0)])]
+    padded += [np.concatenate([a, np.zeros((n_pad,) + a.shape[1:])]) for a in per_node[1:]]
+    pieces = []
+    for start in range(0, n + n_pad, CHUNK):
+        chunk = [a[start : start + CHUNK] for a in padded]  # NumPy straight into the compiled kernel
+        pieces.append([np.asarray(o) for o in kernel(model, *chunk, params)])
+    return [np.concatenate(parts)[:n] for parts in zip(*pieces)]
+
+
+def node_values(model: NodeModel, w: np.ndarray, params) -> list[np.ndarray]:
+    """``f (M, n_x)``, ``L (M,)``, ``h (M, n_path)`` at node variables ``w (M, n_w)``."""
+    return _chunked(_values, model, [w], params)
+
+
+def node_first(model: NodeModel, w: np.ndarray, params) -> list[np.ndarray]:
+    """``f``, ``df/dw (M, n_x, n_w)``, ``L``, ``dL/dw (M, n_w)``, ``dh/dw (M, n_path, n_w)``."""
+    return _chunked(_first, model, [w], params)
+
+
+def node_second(model: NodeModel, w, cost_weight, dyn_weight, path_weight, params) -> list[np.ndarray]:
+    """Hessians ``(M, n_w, n_w)`` of ``a_j L + lam_j . f + mu_j . h`` per node, and ``df/dw``, ``dL/dw``."""
+    return _chunked(_second, model, [w, cost_weight, dyn_weight, path_weight], params)
+
+
+def compilation_count() -> int:
+    """Compiled variants of the node kernels so far (for tests of the no-recompilation rule)."""
+    return sum(k._cache_size() for k in (_values, _first, _second))  # pyright: ignore[reportAttributeAccessIssue]
+
+
+@dataclass(frozen=True)
+class BlockPatterns:
+    """Structural nonzeros of the per-node derivative blocks (index arrays into ``w``)."""
+
+    dyn_rows: np.ndarray  # (n,) row (state component) of each nonzero of df/dw, plus the D diagonal
+    dyn_cols: np.ndarray
+    path_rows: np.ndarray  # nonzeros of dh/dw
+    path_cols: np.ndarray
+    hess_rows: np.ndarray  # lower-triangular nonzeros of the per-node Lagrangian Hessian
+    hess_cols: np.ndarray
+    time_cols: np.ndarray  # entries of w coupled to the break times in the Hessian
+    path_hess_rows: np.ndarray  # nonzeros (both triangles) of the Hessian of mu . h alone
+    path_hess_cols: np.ndarray
+
+
+def block_patterns(problem: OCP, n_probes: int = 3, seed: int = 0) -> BlockPatterns:
+    """Detect the structural sparsity of the per-node blocks by random probing.
+
+    The kernels are evaluated at ``n_probes`` random ``(x, u)`` (standard normal, times the
+    variable scales) with random multipliers; the union of their nonzeros is the pattern.
+    Problems whose node functions branch (``jnp.where``) may need more probes.
+    """
+    model = node_model(problem)
+    nx, nw = problem.n_states, problem.n_states + problem.n_controls
+    rng = np.random.default_rng(seed)
+    scale = np.concatenate([problem.state_scale, problem.control_scale])
+    w = rng.standard_normal((n_probes, nw)) * scale
+    _, jf, _, grad_cost, jh = node_first(model, w, problem.params)
+    hess, _, _ = node_second(
+        model,
+        w,
+        rng.standard_normal(n_probes),
+        rng.standard_normal((n_probes, nx)),
+        rng.standard_normal((n_probes, problem.n_path)),
+        problem.params,
+    )
+    path_hess, _, _ = node_second(
+        model, w, np.zeros(n_probes), np.zeros((n_probes, nx)), rng.standard_normal((n_probes, problem.n_path)),
+        problem.params,
+    )  # fmt: skip
+    jf, jh, grad_l, hess, path_hess = ((np.asarray(a) != 0).any(axis=0) for a in (jf, jh, grad_cost, hess, path_hess))
+    time_cols = np.flatnonzero(grad_l | jf.any(axis=0))
+    jf[np.arange(nx), np.arange(nx)] = True  # the differentiation matrix diagonal lands here
+    dyn_rows, dyn_cols = np.nonzero(jf)
+    path_rows, path_cols = np.nonzero(jh.reshape(problem.n_path, nw))
+    hess_rows, hess_cols = np.nonzero(np.tril(hess | hess.T))
+    path_hess_rows, path_hess_cols = np.nonzero(path_hess | path_hess.T)
+    return BlockPatterns(
+        dyn_rows, dyn_cols, path_rows, path_cols, hess_rows, hess_cols, time_cols, path_hess_rows, path_hess_cols
+    )
+
+
+# Block patterns depend only on the problem's functions; detecting them compiles and runs the
+# node kernels at random points, so keep them per problem (saves time only, never changes a result).
+_PATTERNS: weakref.WeakKeyDictionary[OCP, BlockPatterns] = weakref.WeakKeyDictionary()
+
+
+def cached_block_patterns(problem: OCP) -> tuple[BlockPatterns, float]:
+    """The problem's block patterns and the seconds spent detecting them now (0 when cached)."""
+    if problem in _PATTERNS:
+        return _PATTERNS[problem], 0.0
+    start = time.perf_counter()
+    _PATTERNS[problem] = block_patterns(problem)
+    return _PATTERNS[problem], time.perf_counter() - start

@@ -1,0 +1,220 @@
+"""Generic optimal control problem (OCP) description.
+
+The solver core only sees an :class:`OCP`: it knows nothing about quadrotors. The problem is
+
+    minimise    J + rho t_f,   J = integral_{0}^{t_f} L(x(t), u(t); p) dt
+    subject to  x'(t) = f(x(t), u(t); p)
+                x_lower <= x(t) <= x_upper,  u_lower <= u(t) <= u_upper
+                h_lower <= h(x(t), u(t); p) <= h_upper          (path constraints)
+                x(0), x(t_f), u(0), u(t_f) fixed where given (NaN = free)
+                tf_min <= t_f <= tf_max                         (t_0 = 0)
+
+with autonomous ``f``, ``L`` and ``h`` and a time weight ``rho >= 0`` (a Mayer term; 0 by
+default, where the objective is the integral criterion alone). The functions are called one node at a time as
+``fn(x, u, params)`` with ``x`` of shape ``(n_states,)``, ``u`` of shape ``(n_controls,)``
+and ``params`` the problem's pytree of arrays; they must be JAX-traceable. Passing the
+numbers through ``params`` (rather than closing over them) lets problems that differ
+only in numbers share compiled code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["OCP"]
+
+NodeFunction = Callable[[jax.Array, jax.Array, Any], jax.Array]
+
+
+def _vector(name: str, value, size: int, fill: float, *, nan_ok: bool = False) -> np.ndarray:
+    """``value`` as a read-only float vector of ``size`` (``fill`` when ``None``); NaN only where
+    ``nan_ok`` (boundary values, where it means free)."""
+    if value is None:
+        return np.full(size, fill)
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have {size} entries, got shape {np.shape(value)}")
+    if not nan_ok and np.isnan(arr).any():
+        raise ValueError(f"{name} has NaN at index {np.flatnonzero(np.isnan(arr)).tolist()} (use +-inf for no bound)")
+    arr.setflags(write=False)
+    return arr
+
+
+def _count(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _power_of_two(x: np.ndarray) -> np.ndarray:
+    """Nearest power of two: scaling by it is exact in floating point."""
+    return 2.0 ** np.round(np.log2(x))
+
+
+@dataclass(frozen=True, eq=False)
+class OCP:
+    """An autonomous optimal control problem with free or fixed final time.
+
+    Attributes:
+        dynamics: ``f(x, u, params) -> (n_states,)``.
+        running_cost: ``L(x, u, params) -> ()``; must be twice differentiable.
+        n_states, n_controls: dimensions.
+        params: pytree of arrays passed to every function.
+        state_lower, state_upper, control_lower, control_upper: box bounds (``+-inf`` = none).
+        initial_state, final_state, initial_control, final_control: boundary values,
+            ``NaN`` where free; ``None`` means all free. They are imposed as fixed
+            variables, so they hold exactly in the solution.
+        path_constraints: ``h(x, u, params) -> (n_path,)`` or ``None``.
+        path_lower, path_upper: bounds of ``h`` (default ``[0, inf)``).
+        path_margin: how far (constraint units) from its bound a path row may be at the guess
+            and still matter: the refinement loop leaves rows farther than this out of the NLP
+            until a solution approaches them (:class:`~jaxtraj.ocp.RefinementSettings`
+            ``row_margin``); ``inf`` (default) imposes every row everywhere.
+        tf_bounds: ``(tf_min, tf_max)`` in seconds; equal values fix ``t_f``.
+        tf_guess: typical final time (s) for guesses that know nothing but the OCP (the simple
+            guess); ``None``: the middle of ``tf_bounds`` (``max(2 tf_min, 1)`` if unbounded).
+        time_weight: ``rho`` (objective units per second), the terminal cost ``rho t_f`` added to
+            the objective. It removes the flat direction of problems whose running cost vanishes
+            at the final state (hovering at the goal costs nothing, so any ``t_f`` beyond the
+            manoeuvre is optimal); 0 keeps the pure integral criterion.
+        state_scale, control_scale: typical magnitudes of the variables used to scale
+            the NLP (derived from the bounds when ``None``); rounded to powers of two.
+        state_names, control_names: labels for plots and tables.
+    """
+
+    dynamics: NodeFunction
+    running_cost: NodeFunction
+    n_states: int
+    n_controls: int
+    params: Any = None
+    state_lower: Any = None
+    state_upper: Any = None
+    control_lower: Any = None
+    control_upper: Any = None
+    initial_state: Any = None
+    final_state: Any = None
+    initial_control: Any = None
+    final_control: Any = None
+    path_constraints: NodeFunction | None = None
+    path_lower: Any = None
+    path_upper: Any = None
+    path_margin: float = np.inf
+    tf_bounds: tuple[float, float] = (0.0, np.inf)
+    tf_guess: float | None = None
+    time_weight: float = 0.0
+    state_scale: Any = None
+    control_scale: Any = None
+    state_names: tuple[str, ...] = ()
+    control_names: tuple[str, ...] = ()
+    n_path: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        nx, nu = _count("n_states", self.n_states, 1), _count("n_controls", self.n_controls, 0)
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        set_("n_states", nx)
+        set_("n_controls", nu)
+        for name, size, fill in (
+            ("state_lower", nx, -np.inf),
+            ("state_upper", nx, np.inf),
+            ("control_lower", nu, -np.inf),
+            ("control_upper", nu, np.inf),
+            ("initial_state", nx, np.nan),
+            ("final_state", nx, np.nan),
+            ("initial_control", nu, np.nan),
+            ("final_control", nu, np.nan),
+        ):
+            set_(name, _vector(name, getattr(self, name), size, fill, nan_ok=np.isnan(fill)))
+        for lo, hi in (("state_lower", "state_upper"), ("control_lower", "control_upper")):
+            bad = np.flatnonzero(getattr(self, lo) > getattr(self, hi))
+            if bad.size:
+                raise ValueError(f"{lo} > {hi} at index {bad.tolist()}")
+        for name, lo, hi in (
+            ("initial_state", self.state_lower, self.state_upper),
+            ("final_state", self.state_lower, self.state_upper),
+            ("initial_control", self.control_lower, self.control_upper),
+            ("final_control", self.control_lower, self.control_upper),
+        ):
+            v = getattr(self, name)
+            if np.isinf(v).any():
+                raise ValueError(f"{name} must be finite where given (NaN = free), got {v.tolist()}")
+            bad = np.flatnonzero(~np.isnan(v) & ((v < lo) | (v > hi)))
+            if bad.size:
+                raise ValueError(f"{name} lies outside its bounds at index {bad.tolist()}: {v[bad].tolist()}")
+        try:
+            tf_min, tf_max = (float(b) for b in self.tf_bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"tf_bounds must be a pair (tf_min, tf_max) of seconds, got {self.tf_bounds!r}") from None
+        if not (0.0 <= tf_min <= tf_max and tf_max > 0.0):
+            raise ValueError(f"tf_bounds must satisfy 0 <= tf_min <= tf_max and tf_max > 0, got {self.tf_bounds}")
+        set_("tf_bounds", (tf_min, tf_max))
+        if self.tf_guess is None:
+            tf_guess = 0.5 * (tf_min + tf_max) if np.isfinite(tf_max) else max(2.0 * tf_min, 1.0)
+        else:
+            tf_guess = float(self.tf_guess)
+            if not (np.isfinite(tf_guess) and tf_guess > 0 and tf_min <= tf_guess <= tf_max):
+                raise ValueError(
+                    f"tf_guess must be finite, positive and within tf_bounds {self.tf_bounds}, got {self.tf_guess!r}"
+                )
+        set_("tf_guess", tf_guess)
+        rho = float(self.time_weight)
+        if not (np.isfinite(rho) and rho >= 0.0):
+            raise ValueError(f"time_weight must be finite and >= 0, got {self.time_weight!r}")
+        set_("time_weight", rho)
+        margin = float(self.path_margin)
+        if not margin > 0.0:
+            raise ValueError(f"path_margin must be positive, got {self.path_margin!r}")
+        set_("path_margin", margin)
+
+        x0, u0 = jnp.zeros(nx), jnp.zeros(nu)
+        out = jax.eval_shape(self.dynamics, x0, u0, self.params)
+        if out.shape != (nx,):
+            raise ValueError(f"dynamics must return shape ({nx},), returned {out.shape}")
+        out = jax.eval_shape(self.running_cost, x0, u0, self.params)
+        if out.shape != ():
+            raise ValueError(f"running_cost must return a scalar, returned shape {out.shape}")
+        if self.path_constraints is None:
+            n_path = 0
+        else:
+            out = jax.eval_shape(self.path_constraints, x0, u0, self.params)
+            if len(out.shape) != 1:
+                raise ValueError(f"path_constraints must return a vector, returned shape {out.shape}")
+            n_path = out.shape[0]
+        set_("n_path", n_path)
+        set_("path_lower", _vector("path_lower", self.path_lower, n_path, 0.0))
+        set_("path_upper", _vector("path_upper", self.path_upper, n_path, np.inf))
+        bad = np.flatnonzero(self.path_lower > self.path_upper)
+        if bad.size:
+            raise ValueError(f"path_lower > path_upper at index {bad.tolist()}")
+        set_("state_scale", self._scale("state_scale", self.state_scale, self.state_lower, self.state_upper))
+        set_("control_scale", self._scale("control_scale", self.control_scale, self.control_lower, self.control_upper))
+        for names, n, label in ((self.state_names, nx, "state_names"), (self.control_names, nu, "control_names")):
+            if names and len(names) != n:
+                raise ValueError(f"{label} must have {n} entries, got {len(names)}")
+        if not self.state_names:
+            set_("state_names", tuple(f"x{i}" for i in range(nx)))
+        if not self.control_names:
+            set_("control_names", tuple(f"u{i}" for i in range(nu)))
+
+    @staticmethod
+    def _scale(name: str, value, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        if value is None:
+            magnitude = np.maximum(np.abs(lower), np.abs(upper))
+            value = np.where(np.isfinite(magnitude) & (magnitude > 0), magnitude, 1.0)
+        arr = _vector(name, value, lower.size, 1.0)
+        if np.any(~np.isfinite(arr) | (arr <= 0)):
+            raise ValueError(f"{name} must be finite and positive, got {arr.tolist()}")
+        return _power_of_two(arr)
+
+    @property
+    def free_final_time(self) -> bool:
+        """Whether ``t_f`` is a decision variable."""
+        return self.tf_bounds[0] < self.tf_bounds[1]

@@ -1,0 +1,264 @@
+"""Mesh-refinement rules as objects (paper Section III-C): how a mesh above the tolerance changes.
+
+Two kinds of rule, composed:
+
+* a **points rule** says how many points a segment of ``N`` points with error ``eps_a,max``
+  gets: :class:`AlgebraicPoints` (the default) or the paper's :class:`PaperPoints` (``P_k``);
+* a **mesh rule** is the method: :class:`PSM` (one segment, more points) or :class:`PSEM`
+  (segments split or given more points), each with its points rule.
+
+With ``eps`` the tolerance and ``P_k = max(ceil(log_{N_k}(eps_a,max / eps)), 3)``
+(:func:`points_to_add`):
+
+* :class:`PaperPoints`: ``N + P_k``.
+* :class:`AlgebraicPoints`: as many as an error decaying like ``N^-order`` needs to reach
+  ``eps``, with a margin: ``ceil(margin N (eps_a,max / eps)^(1/order))``, at least ``N + P_k``
+  and at most ``growth N``. Where we differ from the paper, and why: near the tolerance ``P_k``
+  is 3 points whatever the error, and obstacle contacts make the solution only piecewise smooth,
+  so the error falls algebraically (about ``N^-2`` on simple2), not spectrally: the paper's rule
+  stops simple2 PSM at ``eps_a,max = 0.0146`` after 10 iterations (42 points).
+* :class:`PSM`: the one segment gets the points rule's points, capped at ``max_points``.
+* :class:`PSEM`: each segment whose ``eps_a,max > eps`` is split at the node of largest
+  deflection ``eps_r,i+1 - eps_r,i`` into two segments of ``max(min_points, ceil(N_k / 2))``
+  points, if its ``eps_r,max`` exceeds ``relative_tolerance`` or ``N_k + P_k`` would pass the
+  maximum; otherwise it gets more points by the points rule. Segments within tolerance stay.
+
+``PSM(rule=PaperPoints())`` and ``PSEM(rule=PaperPoints())`` are the paper's rules exactly.
+A rule of one's own is any object with the methods of :class:`PointsRule` or :class:`MeshRule`.
+Names (``"psm"``, ``"paper"``) are for the command line and the tables only:
+:func:`method_named` and :func:`points_rule_named` turn them into rules.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from . import chebyshev
+from ._error import ErrorReport
+from ._mesh import Mesh
+
+__all__ = [
+    "PointsRule",
+    "MeshRule",
+    "PaperPoints",
+    "AlgebraicPoints",
+    "PSM",
+    "PSEM",
+    "points_to_add",
+    "method_named",
+    "points_rule_named",
+    "check_method",
+    "METHOD_NAMES",
+    "POINTS_RULE_NAMES",
+]
+
+
+def points_to_add(n_points: int, abs_max: float, tolerance: float) -> int:
+    """The paper's ``P_k = max(ceil(log_{N_k}(eps_a,max / eps)), 3)``."""
+    return max(math.ceil(math.log(abs_max / tolerance) / math.log(n_points)), 3)
+
+
+@runtime_checkable
+class PointsRule(Protocol):
+    """How many points a segment above the tolerance gets."""
+
+    name: ClassVar[str]
+
+    def new_points(self, n_points: int, abs_max: float, tolerance: float) -> int:
+        """Points for a segment of ``n_points`` with error ``abs_max`` > ``tolerance`` (uncapped)."""
+        ...
+
+
+@runtime_checkable
+class MeshRule(Protocol):
+    """How a mesh whose error is above the tolerance is refined (the method)."""
+
+    name: ClassVar[str]
+
+    def check_mesh(self, mesh: Mesh) -> None:
+        """Raise ``ValueError`` if the rule cannot refine ``mesh``."""
+        ...
+
+    def refine(
+        self,
+        mesh: Mesh,
+        report: ErrorReport,
+        break_times: np.ndarray,
+        *,
+        tolerance: float,
+        min_points: int,
+        max_points: int,
+    ) -> Mesh | None:
+        """The next mesh, or ``None`` when no segment above ``tolerance`` can be refined."""
+        ...
+
+
+@dataclass(frozen=True)
+class PaperPoints:
+    """The paper's rule: ``N + P_k`` points."""
+
+    name: ClassVar[str] = "paper"
+
+    def new_points(self, n_points: int, abs_max: float, tolerance: float) -> int:
+        return n_points + points_to_add(n_points, abs_max, tolerance)
+
+
+@dataclass(frozen=True)
+class AlgebraicPoints:
+    """Predict the points an error ``~ N^-order`` needs, times ``margin``; at least the paper's
+    ``N + P_k``, at most ``growth N`` (see the module docstring).
+
+    Attributes:
+        order: assumed algebraic decay of ``eps_a,max`` with ``N`` (> 0).
+        margin: factor on the predicted points (>= 1).
+        growth: largest factor on ``N`` in one step (> 1).
+    """
+
+    order: float = 2.0
+    margin: float = 1.1
+    growth: float = 2.0
+    name: ClassVar[str] = "algebraic"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.order) and self.order > 0):
+            raise ValueError(f"order must be finite and positive, got {self.order}")
+        if not (math.isfinite(self.margin) and self.margin >= 1):
+            raise ValueError(f"margin must be finite and >= 1, got {self.margin}")
+        if not (math.isfinite(self.growth) and self.growth > 1):
+            raise ValueError(f"growth must be finite and > 1, got {self.growth}")
+
+    def new_points(self, n_points: int, abs_max: float, tolerance: float) -> int:
+        grown = n_points + points_to_add(n_points, abs_max, tolerance)
+        predicted = math.ceil(self.margin * n_points * (abs_max / tolerance) ** (1.0 / self.order))
+        return min(max(predicted, grown), math.floor(self.growth * n_points))
+
+
+def _check_points_rule(rule: object) -> None:
+    if not isinstance(rule, PointsRule):
+        raise ValueError(f"rule must be a points rule such as AlgebraicPoints() or PaperPoints(), got {rule!r}")
+
+
+@dataclass(frozen=True)
+class PSM:
+    """The pseudospectral method: one segment, which gets more points.
+
+    Attributes:
+        rule: the points rule.
+    """
+
+    rule: PointsRule = AlgebraicPoints()
+    name: ClassVar[str] = "psm"
+
+    def __post_init__(self) -> None:
+        _check_points_rule(self.rule)
+
+    def check_mesh(self, mesh: Mesh) -> None:
+        if mesh.n_segments != 1:
+            raise ValueError(f"PSM refines a single segment; the mesh has {mesh.n_segments}")
+
+    def refine(
+        self,
+        mesh: Mesh,
+        report: ErrorReport,
+        break_times: np.ndarray,
+        *,
+        tolerance: float,
+        min_points: int,
+        max_points: int,
+    ) -> Mesh | None:
+        n = mesh.points[0]
+        if n >= max_points:
+            return None
+        return mesh.with_segments([min(self.rule.new_points(n, report.abs_max, tolerance), max_points)], [1.0])
+
+
+@dataclass(frozen=True)
+class PSEM:
+    """The pseudospectral element method: segments above the tolerance are split or get more points.
+
+    Attributes:
+        rule: the points rule of segments that are not split.
+        relative_tolerance: a segment whose ``eps_r,max`` exceeds this is split (> 1).
+    """
+
+    rule: PointsRule = AlgebraicPoints()
+    relative_tolerance: float = 2.5
+    name: ClassVar[str] = "psem"
+
+    def __post_init__(self) -> None:
+        _check_points_rule(self.rule)
+        if not self.relative_tolerance > 1:
+            raise ValueError(f"relative_tolerance must exceed 1, got {self.relative_tolerance}")
+
+    def check_mesh(self, mesh: Mesh) -> None:
+        return None  # any mesh
+
+    def refine(
+        self,
+        mesh: Mesh,
+        report: ErrorReport,
+        break_times: np.ndarray,
+        *,
+        tolerance: float,
+        min_points: int,
+        max_points: int,
+    ) -> Mesh | None:
+        """One PSEM step on a solution with segment boundaries ``break_times`` ``(S + 1,)`` (s)."""
+        durations = np.diff(break_times)
+        points: list[int] = []
+        fractions: list[float] = []
+        changed = False
+        for k, n in enumerate(mesh.points):
+            abs_max, rel_max = report.absolute[k].max(), report.relative[k].max()
+            if abs_max <= tolerance:
+                points.append(n)
+                fractions.append(durations[k])
+                continue
+            add = points_to_add(n, abs_max, tolerance)
+            if rel_max > self.relative_tolerance or n + add > max_points:
+                node = int(np.argmax(report.deflection[k])) + 1  # between intervals node-1 and node
+                share = (chebyshev.nodes(n)[node] + 1.0) / 2.0
+                child = max(min_points, math.ceil(n / 2))
+                points += [child, child]
+                fractions += [durations[k] * share, durations[k] * (1.0 - share)]
+                changed = True
+            elif n < max_points:
+                points.append(min(self.rule.new_points(n, abs_max, tolerance), max_points))
+                fractions.append(durations[k])
+                changed = True
+            else:
+                points.append(n)
+                fractions.append(durations[k])
+        return mesh.with_segments(points, fractions) if changed else None
+
+
+METHOD_NAMES = ("psm", "psem")
+POINTS_RULE_NAMES = ("algebraic", "paper")
+
+
+def points_rule_named(name: str) -> PointsRule:
+    """The points rule called ``name`` (one of :data:`POINTS_RULE_NAMES`), with its defaults."""
+    rules: dict[str, PointsRule] = {"algebraic": AlgebraicPoints(), "paper": PaperPoints()}
+    if name not in rules:
+        raise ValueError(f"rule must be one of {POINTS_RULE_NAMES}, got {name!r}")
+    return rules[name]
+
+
+def method_named(name: str, rule: PointsRule | None = None) -> PSM | PSEM:
+    """The method called ``name`` (one of :data:`METHOD_NAMES`) with points rule ``rule``
+    (default :class:`AlgebraicPoints`)."""
+    if name not in METHOD_NAMES:
+        raise ValueError(f"method must be one of {METHOD_NAMES}, got {name!r}")
+    rule = AlgebraicPoints() if rule is None else rule
+    return PSM(rule=rule) if name == "psm" else PSEM(rule=rule)
+
+
+def check_method(method: object) -> MeshRule:
+    """``method`` if it is a mesh rule, else a one-line ``ValueError`` naming it."""
+    if isinstance(method, str) or not isinstance(method, MeshRule):
+        raise ValueError(f"method must be a refinement rule such as jaxtraj.PSM() or jaxtraj.PSEM(), got {method!r}")
+    return method

@@ -1,0 +1,174 @@
+"""Plan a world's grid path (:func:`plan`) and measure its clearance; see :mod:`jaxtraj.planning`."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import KDTree
+
+from ..worlds import World, boxes
+from ._grid import GridMap, PlanningError
+from ._search import SearchResult, astar, lazy_theta_star
+
+ALGORITHMS = {"lazy-theta": lazy_theta_star, "astar": astar}
+
+
+@dataclass(frozen=True)
+class GridPath:
+    """A planned path.
+
+    Attributes:
+        world, algorithm, neighbourhood, clearance: how it was planned.
+        waypoints_cells: int ``(K, d)`` from start to goal cell.
+        waypoints_m: ``(K, 3)`` metres (2D worlds at the flight altitude), with the exact
+            metric start and goal as first and last points.
+        length_m: polyline length in metres (of ``waypoints_m``).
+        expansions: vertex expansions of the search; time_s: wall time of the whole
+            :func:`plan` call (grid set-up, search and the clearance measure).
+        min_clearance_m: the path's smallest clearance (:func:`path_clearance`; negative: a
+            leg comes closer to an obstacle than the UAV may).
+    """
+
+    world: str
+    algorithm: str
+    neighbourhood: int
+    clearance: bool
+    waypoints_cells: np.ndarray
+    waypoints_m: np.ndarray
+    length_m: float
+    expansions: int
+    time_s: float
+    min_clearance_m: float
+
+    def as_dict(self) -> dict:
+        return {
+            "world": self.world,
+            "algorithm": self.algorithm,
+            "neighbourhood": self.neighbourhood,
+            "clearance": self.clearance,
+            "waypoints_cells": self.waypoints_cells.tolist(),
+            "waypoints_m": self.waypoints_m.tolist(),
+            "length_m": self.length_m,
+            "expansions": self.expansions,
+            "time_s": self.time_s,
+            "min_clearance_m": self.min_clearance_m,
+        }
+
+
+def segment_clearance(points: np.ndarray, centres: np.ndarray, radius: float) -> float:
+    """Smallest distance from the polyline ``points`` ``(K, d)`` to ``centres`` ``(n, d)``, minus ``radius``.
+
+    Exact, without all-pairs arrays (a 2000 x 2000 maze has millions of centres): a k-d tree
+    bounds each leg's distance by its nearer endpoint's nearest centre, and only the centres
+    within that bound of the leg are measured.
+    """
+    if len(centres) == 0:
+        return float("inf")
+    points = np.asarray(points, dtype=float)
+    tree = KDTree(centres)
+    ends, _ = tree.query(points)
+    a, b = points[:-1], points[1:]
+    half = 0.5 * np.linalg.norm(b - a, axis=1)
+    reach = half + np.minimum(ends[:-1], ends[1:]) * (1.0 + 1e-12) + 1e-12
+    best = float(ends.min())
+    for k, near in enumerate(tree.query_ball_point(0.5 * (a + b), reach)):
+        if not near:
+            continue
+        c = centres[near]
+        ab = b[k] - a[k]
+        t = np.clip((c - a[k]) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(a[k] + t[:, None] * ab - c, axis=1).min()))
+    return best - radius
+
+
+#: samples per cell length along a leg for the clearance of a 3D path (its boxes)
+SAMPLES_PER_CELL = 20
+
+
+def path_clearance(world: World, waypoints_m: np.ndarray) -> float:
+    """Smallest clearance (m) of the polyline ``waypoints_m`` ``(K, 3)``: 2D, exact distance to
+    the column centres minus the keep-out radius (:func:`segment_clearance`); 3D, the box
+    clearance (:func:`jaxtraj.worlds.boxes.clearance`) sampled :data:`SAMPLES_PER_CELL` times per
+    cell length along every leg."""
+    if world.boxes is None:
+        return segment_clearance(waypoints_m[:, :2], world.obstacle_centres, world.keep_out_radius)
+    legs = np.diff(waypoints_m, axis=0)
+    counts = np.maximum(np.ceil(np.linalg.norm(legs, axis=1) / world.cell_size * SAMPLES_PER_CELL), 1).astype(int)
+    points = np.concatenate([a + np.linspace(0.0, 1.0, n + 1)[:, None] * d for a, d, n in
+                             zip(waypoints_m[:-1], legs, counts)])  # fmt: skip
+    return float(boxes.clearance(world.boxes, points)[0].min())
+
+
+def _inflated(world: World) -> np.ndarray:
+    """A 3D world's blocked cells plus every free cell whose centre is closer to an obstacle box than
+    the box requires (:func:`jaxtraj.worlds.boxes.clearance`), except the start and goal cells."""
+    blocked = world.blocked
+    free = np.argwhere(~blocked)
+    assert world.boxes is not None
+    near = free[boxes.clearance(world.boxes, world.cells_to_metres(free))[0] < 0]
+    blocked[tuple(near.T)] = True
+    for cell in (world.start_cell, world.goal_cell):
+        blocked[tuple(cell)] = False
+    return blocked
+
+
+def plan(
+    world: World,
+    algorithm: str = "lazy-theta",
+    neighbourhood: int = 0,
+    clearance: bool = False,
+) -> GridPath:
+    """Plan a path from the world's start cell to its goal cell.
+
+    Args:
+        world: the scenario; its grid cells with value 1 are blocked.
+        algorithm: ``"lazy-theta"`` (any-angle) or ``"astar"``.
+        neighbourhood: 4 or 8 (2D), 6 or 26 (3D); 0 means 8 / 26.
+        clearance: 2D, keep every leg ``world.keep_out_radius`` away from the column centres;
+            3D, plan through cells whose centres keep the boxes' required distance (the start
+            and goal cells aside); legs between them are checked on the grid, so the path's
+            clearance is close to, not exactly, that (``min_clearance_m`` measures it).
+
+    Raises:
+        PlanningError: unknown algorithm or neighbourhood, start/goal outside the grid or
+            blocked, start/goal within the keep-out radius (with ``clearance``), or no path.
+    """
+    if algorithm not in ALGORITHMS:
+        raise PlanningError(f"unknown algorithm {algorithm!r}; use one of {sorted(ALGORITHMS)}")
+    t0 = time.perf_counter()
+    keep_out = None
+    if clearance and world.boxes is not None:
+        grid = GridMap(_inflated(world), neighbourhood)
+    else:
+        grid = GridMap(world.blocked, neighbourhood)
+    if clearance and world.boxes is None:
+        keep_out = (world.metres_to_cells(world.obstacle_centres), world.keep_out_radius / world.cell_size)
+        for label, cell in (("start", world.start_cell), ("goal", world.goal_cell)):
+            if segment_clearance(np.array([cell, cell], float), *keep_out) < 0:
+                raise PlanningError(
+                    f"{label} cell {cell.tolist()} lies within the keep-out radius {world.keep_out_radius:.3f} m of an "
+                    "obstacle: no clearance-keeping path exists; plan without clearance"
+                )
+    try:
+        result: SearchResult = ALGORITHMS[algorithm](grid, world.start_cell, world.goal_cell, keep_out)
+    except PlanningError as exc:
+        if clearance:
+            raise PlanningError(f"{exc}; plan without clearance") from None
+        raise
+    waypoints_m = world.with_altitude(world.cells_to_metres(result.cells))
+    waypoints_m[0], waypoints_m[-1] = world.start, world.goal
+    min_clearance = path_clearance(world, waypoints_m)
+    return GridPath(
+        world=world.name,
+        algorithm=algorithm,
+        neighbourhood=grid.neighbourhood,
+        clearance=clearance,
+        waypoints_cells=result.cells,
+        waypoints_m=waypoints_m,
+        length_m=float(np.linalg.norm(np.diff(waypoints_m, axis=0), axis=1).sum()),
+        expansions=result.expansions,
+        time_s=time.perf_counter() - t0,
+        min_clearance_m=min_clearance,
+    )

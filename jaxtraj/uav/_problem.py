@@ -1,0 +1,274 @@
+"""The paper's UAV trajectory-planning OCP for a :class:`~jaxtraj.worlds.World`.
+
+Criterion (paper eqs. 8–9), with fixed targets ``x_f`` (goal hover) and ``u_f = [m g, 0, 0, 0]``::
+
+    L = (x~ - x~_f)^T Q (x~ - x~_f) + Q_q (1 - q_w / |q|) + (u - u_f)^T R (u - u_f)
+
+where ``x~ = [r, v, omega]``. The paper's attitude term is ``|1 - q^T q_f|`` with
+``q_f = [1, 0, 0, 0]``; that absolute value is not differentiable where it vanishes (at the
+boundary nodes). For a unit ``q`` with ``q_w >= 0`` it equals ``1 - q_w / |q|``, which is
+smooth, non-negative and invariant to the scale of ``q`` — so the optimiser cannot lower it
+by letting ``|q|`` grow, as it could with the bare ``1 - q_w``.
+
+Where we differ from the paper's literal NLP, and why:
+
+* **No unit-norm equality at every node.** Collocating ``q' = 1/2 Gamma(q)^T omega`` at every
+  node already gives ``q_j^T (D q)_j = 0`` (since ``Gamma(q) q = 0``), i.e. ``s = |p|^2 - 1``
+  of the interpolating polynomial ``p`` has ``s' = 0`` at all N nodes; adding ``s = 0`` at all
+  N nodes gives 2N conditions on a polynomial of degree 2N - 2, so ``s == 0``, which only a
+  constant ``p`` satisfies: the literal NLP admits no attitude change and is infeasible for
+  a sideways flight. We impose the norm where ``q`` is not otherwise determined — at the
+  boundary nodes, whose values are fixed — and use ``q / |q|`` in the rotation and the
+  criterion. :func:`quaternion_norm_error` reports the achieved ``max ||q| - 1|``.
+  ``literal_quaternion_norm=True`` builds the paper's form (for the test that shows it fails).
+* **No ``q_w <= 1``, ``|q_i| <= 1`` bounds.** They only restate a unit norm, and ``q_w <= 1``
+  is active at hover (the boundary values), which degenerates IPOPT's barrier. We keep
+  ``q_w >= 0`` (the hemisphere of ``q_f``).
+* **Obstacles** are the unique obstacle cells of the world (the files of ``orchard`` and
+  ``forest`` repeat cells; repeated rows would make the constraint Jacobian rank deficient).
+  2D worlds: the paper's columns, ``(x - x_o)^2 + (y - y_o)^2 >= R^2`` with
+  ``R = r_obs + r_safe``. 3D worlds: not the paper code's circumscribed spheres, which make the
+  shipped worlds' endpoints infeasible, but the occupied cell boxes themselves, merged
+  (:mod:`jaxtraj.worlds.boxes`, which says why): ``D_o(r)^2 >= R_o^2``, where ``D_o`` is a smooth
+  distance to box ``o`` (:func:`smooth_box_distance`, at most
+  :data:`~jaxtraj.worlds.boxes.SMOOTHING_BOUND` above the exact distance) and
+  ``R_o = required_o + SMOOTHING_BOUND``, so a satisfied row keeps the exact distance; a box
+  relaxed for an endpoint gets at most that endpoint's own smooth distance. Each row is divided
+  by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`, 1 mm): the feasible set is unchanged, and
+  the row reads in metres near the keep-out boundary — exactly so at the tolerance, where
+  ``(d^2 - R^2) / (2R - c) = -c`` is ``d = R - c``. So the refinement loop's default path
+  tolerance of 1e-3 (constraint units) means "clearance >= -1 mm" (:mod:`jaxtraj.ocp._refine`).
+* **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
+  ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
+  implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
+  criterion vanishes: from a poor guess IPOPT was measured to drive ``t_f`` to zero and stop
+  there, infeasible, at the 1000-iteration limit (simple3, PSEM, multi-segment position guess).
+  ``tf_guess``, the simple guess's final time, is twice that bound (half the speed limit).
+* **Time weight.** The criterion vanishes while the vehicle hovers at the goal, so ``t_f``
+  is a flat direction of the paper's NLP: any hover appended to the manoeuvre is optimal, and
+  PSEM stretches its last segment into one, leaving few nodes on the flight itself. The
+  objective is ``J + rho t_f`` with ``rho`` = :data:`DEFAULT_TIME_WEIGHT`; the reported
+  ``criterion`` is ``J`` alone. ``time_weight=0`` is the paper's problem exactly.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.spatial import KDTree
+
+from ..ocp import OCP
+from ..worlds import World, boxes
+from . import quadrotor
+from .quadrotor import CRAZYFLIE, Crazyflie
+
+__all__ = [
+    "running_cost",
+    "uav_problem",
+    "clearance",
+    "keep_out_excess",
+    "quaternion_norm_error",
+    "DEFAULT_TIME_WEIGHT",
+    "CLEARANCE_TOLERANCE",
+]
+
+#: ``rho`` of the objective ``J + rho t_f`` (criterion units per second); see the module docstring
+DEFAULT_TIME_WEIGHT = 0.05
+#: clearance (m) that the obstacle rows' scaling maps onto a path excess of exactly 1e-3
+CLEARANCE_TOLERANCE = 1e-3
+#: the 3D problems' ``path_margin`` (m): a box row enters the NLP where the guess comes within
+#: this of the box's required distance, from the second solve on (:mod:`jaxtraj.ocp._refine`)
+BOX_ROW_MARGIN = 0.5
+
+
+def running_cost(x, u, p):
+    """The paper's integrand ``L(x, u)`` (module docstring) for states ``(13,)``, controls ``(4,)`` and
+    the problem's ``params``."""
+    q = x[6:10]
+    dx = jnp.concatenate([x[0:6], x[10:13]]) - p["target_state"]
+    du = u - p["target_control"]
+    attitude = 1.0 - q[0] / jnp.sqrt(jnp.dot(q, q))
+    return dx @ (p["Q"] * dx) + p["Q_q"] * attitude + du @ (p["R"] * du)
+
+
+def _obstacle_constraints(x, u, p):
+    centres = p["obstacle_centres"]
+    d = x[None, : centres.shape[1]] - centres
+    radius = p["keep_out_radius"]
+    return (jnp.sum(d * d, axis=1) - radius**2) / (2.0 * radius - p["clearance_tolerance"])
+
+
+def smooth_box_distance(position, centres, halves, smoothing=boxes.SMOOTHING_M):
+    """Smooth signed distance (m) from a position ``(3,)`` to boxes (centres and half-extents
+    ``(n, 3)``), ``(n,)``, negative inside: ``|e| - s(-m)`` with ``q = |y| - h`` (``y = r - c``),
+    ``e_i = s(q_i)``, ``m`` a smooth ``max_i q_i`` (log-sum-exp) and
+    ``s(v) = (v + sqrt(v^2 + eps^2)) / 2`` a smooth ``max(v, 0)``; ``|.|`` of ``y`` is smoothed
+    the same way. Infinitely differentiable; at most the exact distance plus
+    :data:`~jaxtraj.worlds.boxes.SMOOTHING_BOUND` outside the box; and inside it, where an
+    unsigned distance would be flat, its gradient still points out of the box."""
+    eps = smoothing
+
+    def s(v):
+        return 0.5 * (v + jnp.sqrt(v * v + eps**2))
+
+    y = position[None, :3] - centres
+    q = jnp.sqrt(y * y + eps**2) - halves
+    outside = jnp.sqrt(jnp.sum(s(q) ** 2, axis=1))
+    inside = s(-eps * jax.nn.logsumexp(q / eps, axis=1))
+    return outside - inside
+
+
+def _box_constraints(x, u, p):
+    return smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+
+
+def _norm_constraint(x, u, p):
+    q = x[6:10]
+    return jnp.array([jnp.dot(q, q) - 1.0])
+
+
+def _with_norm(rows):
+    """``rows`` followed by the paper's unit-norm row (its literal NLP)."""
+
+    def path(x, u, p):
+        return jnp.concatenate([rows(x, u, p), _norm_constraint(x, u, p)])
+
+    return path
+
+
+def uav_problem(
+    world: World,
+    *,
+    model: Crazyflie = CRAZYFLIE,
+    literal_quaternion_norm: bool = False,
+    time_weight: float = DEFAULT_TIME_WEIGHT,
+) -> OCP:
+    """The paper's OCP for ``world``: hover to hover, free ``t_f`` up to ``model.tf_max`` (and at
+    least the implied minimum, see the module docstring).
+
+    Args:
+        world: the scenario (start, goal, obstacles, position bounds).
+        model: quadrotor parameters and weights.
+        time_weight: ``rho`` of the objective ``J + rho t_f`` (see the module docstring);
+            0 is the paper's problem.
+        literal_quaternion_norm: build the paper's literal NLP instead (``|q| = 1`` at every
+            node and the bounds ``q_w <= 1``, ``|q_i| <= 1``); it is infeasible for any
+            flight that needs to tilt (see the module docstring).
+
+    Raises:
+        WorldError: the start or goal of a 2D world lies within the keep-out radius of a column
+            (:meth:`~jaxtraj.worlds.World.check_endpoints`): every trajectory would violate an
+            obstacle row at its fixed end, and IPOPT would grind to "infeasible" instead. (3D
+            worlds relax the cells next to such an endpoint, :meth:`~jaxtraj.worlds.World.endpoint_notes`.)
+    """
+    world.check_endpoints()
+    hover_u = quadrotor.hover_control(model)
+    params = {
+        **model.as_arrays(),
+        "target_state": jnp.concatenate([jnp.asarray(world.goal), jnp.zeros(6)]),
+        "target_control": jnp.asarray(hover_u),
+        "Q": jnp.asarray(model.Q),
+        "Q_q": jnp.asarray(model.Q_q),
+        "R": jnp.asarray(model.R),
+        "clearance_tolerance": jnp.asarray(CLEARANCE_TOLERANCE),
+    }
+    if world.boxes is None:
+        params["obstacle_centres"] = jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension)
+        params["keep_out_radius"] = jnp.asarray(world.keep_out_radius)
+        rows, n_obs = _obstacle_constraints, len(world.obstacle_centres)
+    else:
+        params.update(_box_params(world.boxes, [world.start, world.goal]))
+        rows, n_obs = _box_constraints, len(world.boxes)
+    vmax = model.velocity_max
+    tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
+    q_upper = 1.0 if literal_quaternion_norm else np.inf
+    q_lower_vec = -1.0 if literal_quaternion_norm else -np.inf
+    state_lower = np.concatenate([world.position_bounds[:, 0], [-vmax] * 3, [0.0], [q_lower_vec] * 3, [-np.inf] * 3])
+    state_upper = np.concatenate([world.position_bounds[:, 1], [vmax] * 3, [q_upper] * 4, [np.inf] * 3])
+    if literal_quaternion_norm:
+        path = _with_norm(rows) if n_obs else _norm_constraint
+        path_lower = np.concatenate([np.zeros(n_obs), [0.0]])
+        path_upper = np.concatenate([np.full(n_obs, np.inf), [0.0]])
+    else:
+        path = rows if n_obs else None
+        path_lower = np.zeros(n_obs) if n_obs else None
+        path_upper = None
+    return OCP(
+        dynamics=quadrotor.dynamics,
+        running_cost=running_cost,
+        n_states=quadrotor.N_STATES,
+        n_controls=quadrotor.N_CONTROLS,
+        params=params,
+        state_lower=state_lower,
+        state_upper=state_upper,
+        control_lower=np.concatenate([[model.thrust_min], -model.torque_max]),
+        control_upper=np.concatenate([[model.thrust_max], model.torque_max]),
+        initial_state=quadrotor.hover_state(world.start),
+        final_state=quadrotor.hover_state(world.goal),
+        initial_control=hover_u,
+        final_control=hover_u,
+        path_constraints=path,
+        path_lower=path_lower,
+        path_upper=path_upper,
+        path_margin=BOX_ROW_MARGIN if world.boxes is not None else np.inf,
+        tf_bounds=(tf_min, model.tf_max),
+        tf_guess=min(2.0 * tf_min, model.tf_max) if tf_min > 0 else None,
+        time_weight=time_weight,
+        state_names=quadrotor.STATE_NAMES,
+        control_names=quadrotor.CONTROL_NAMES,
+    )
+
+
+def _box_params(obstacles: boxes.Boxes, endpoints) -> dict:
+    """The box rows' parameters: centres, half-extents, smoothing, and each box's row radius
+    ``min(required + SMOOTHING_BOUND, D(start), D(goal))``, so the fixed endpoints satisfy their
+    rows (a relaxed box: the endpoint's own smooth distance)."""
+    centres, halves = jnp.asarray(obstacles.centres), jnp.asarray(obstacles.halves)
+    own = [np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints]
+    radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, np.minimum(*own))
+    return {
+        "box_centres": centres,
+        "box_halves": halves,
+        "box_radius": jnp.asarray(radius),
+        "box_smoothing": jnp.asarray(boxes.SMOOTHING_M),
+    }
+
+
+def clearance(world: World, positions) -> np.ndarray:
+    """Signed clearance (m) of positions ``(K, 3)``, negative where the UAV is too close:
+    2D, the xy distance to the nearest column centre minus the keep-out radius; 3D, the smallest
+    exact distance to an occupied cell box minus the distance required of it (the UAV's radius,
+    or an endpoint's own for a relaxed box, :mod:`jaxtraj.worlds.boxes`).
+    Returns ``(K,)``; ``+inf`` where the world has no obstacles."""
+    if world.boxes is not None:
+        return boxes.clearance(world.boxes, positions)[0]
+    return world.nearest_obstacle(positions)[0] - world.keep_out_radius
+
+
+def keep_out_excess(world: World, positions) -> np.ndarray:
+    """Summed depth (m) inside keep-out zones of positions ``(K, 3)``:
+    ``sum_o max(0, r_o - d_o)``, with ``d_o`` and ``r_o`` as in :func:`clearance` (2D: the
+    column centre distance and the keep-out radius; 3D: the box distance and its required
+    distance). Returns ``(K,)``. Only the obstacles within reach of each position are visited
+    (k-d trees), so it costs no ``K x n`` arrays."""
+    p = np.atleast_2d(np.asarray(positions, dtype=float))[:, : world.dimension]
+    out = np.zeros(len(p))
+    if world.boxes is not None:
+        b = world.boxes
+        point, box, distance = boxes.box_distances(b, p, b.required.max() if len(b) else 0.0)
+        np.add.at(out, point, np.maximum(b.required[box] - distance, 0.0))
+        return out
+    if len(world.obstacle_centres) == 0:
+        return out
+    pairs = KDTree(p).sparse_distance_matrix(
+        KDTree(world.obstacle_centres), world.keep_out_radius, output_type="ndarray"
+    )
+    np.add.at(out, pairs["i"], world.keep_out_radius - pairs["v"])
+    return out
+
+
+def quaternion_norm_error(states) -> float:
+    """``max ||q| - 1|`` over states ``(K, 13)``."""
+    q = np.asarray(states)[:, 6:10]
+    return float(np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0)))

@@ -1,0 +1,244 @@
+"""Sparse derivatives of the NLP against finite differences and against dense JAX derivatives."""
+
+from dataclasses import replace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxtraj import Mesh, load_world, uav_problem
+from jaxtraj.ocp import CheckPoints, build_nlp, chebyshev
+
+MESHES = {
+    "psm": Mesh.single(6),
+    "psem": Mesh((5, 4, 6), (0.2, 0.5, 0.3)),
+    "psem-free": Mesh((5, 4, 6), (0.2, 0.5, 0.3), free_breaks=True),
+}
+VARIANTS = ["psm", "psem", "psem-free", "psm+checks", "psem+checks", "psem-free+checks"]
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return uav_problem(load_world("simple2"), time_weight=0.0)
+
+
+def make_nlp(problem, variant, rng):
+    """The NLP of a test variant: plain, or with a time weight, a random node-row mask and check
+    points between the nodes (two per segment, one of them on every path row)."""
+    mesh = MESHES[variant.removesuffix("+checks")]
+    if not variant.endswith("+checks"):
+        return build_nlp(problem, mesh, time_scale=3.0)
+    problem = replace(problem, time_weight=0.37)
+    node_rows = rng.random((mesh.n_nodes, problem.n_path)) < 0.5
+    segment = np.repeat(np.arange(mesh.n_segments), 2)
+    tau = rng.uniform(-0.95, 0.95, segment.size)
+    row = rng.integers(0, problem.n_path, segment.size)
+    return build_nlp(problem, mesh, time_scale=3.0, node_rows=node_rows, checks=CheckPoints(segment, tau, row))
+
+
+def random_point(nlp, rng):
+    z = rng.standard_normal(nlp.n_variables)
+    s = nlp.mesh.n_segments if nlp.mesh.free_breaks else 1
+    z[-s:] = np.cumsum(rng.uniform(0.5, 1.5, s)) / nlp.z_scale[-s:]  # positive, ordered break times
+    return z
+
+
+def dense(rows, cols, values, shape):
+    out = np.zeros(shape)
+    np.add.at(out, (rows, cols), values)
+    return out
+
+
+def central_difference(fun, z, eps=1e-6):
+    cols = []
+    for i in range(z.size):
+        e = np.zeros_like(z)
+        e[i] = eps
+        cols.append((np.asarray(fun(z + e)) - np.asarray(fun(z - e))) / (2 * eps))
+    return np.stack(cols, axis=-1)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_gradient_and_jacobian_match_finite_differences(problem, variant, rng):
+    nlp = make_nlp(problem, variant, rng)
+    z = random_point(nlp, rng)
+    grad, jac = nlp.gradient_and_jacobian(z)
+    jac_dense = dense(nlp.jacobian_rows, nlp.jacobian_cols, jac, (nlp.n_constraints, nlp.n_variables))
+    fd_jac = central_difference(lambda v: nlp.objective_and_constraints(v)[1], z)
+    fd_grad = central_difference(lambda v: nlp.objective_and_constraints(v)[0], z)
+    np.testing.assert_allclose(jac_dense, fd_jac, atol=1e-6 * max(1, np.abs(fd_jac).max()))
+    np.testing.assert_allclose(grad, fd_grad, atol=1e-6 * max(1, np.abs(fd_grad).max()))
+    assert len(set(zip(nlp.jacobian_rows.tolist(), nlp.jacobian_cols.tolist()))) == jac.size  # no duplicates
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_hessian_matches_finite_differences_of_lagrangian_gradient(problem, variant, rng):
+    nlp = make_nlp(problem, variant, rng)
+    z = random_point(nlp, rng)
+    lam = rng.standard_normal(nlp.n_constraints)
+    sigma = 0.7
+    values = nlp.hessian(z, lam, sigma)
+    assert np.all(nlp.hessian_rows >= nlp.hessian_cols)  # lower triangle
+    assert len(set(zip(nlp.hessian_rows.tolist(), nlp.hessian_cols.tolist()))) == values.size
+    lower = dense(nlp.hessian_rows, nlp.hessian_cols, values, (nlp.n_variables,) * 2)
+    hess = lower + np.tril(lower, -1).T
+
+    def lagrangian_gradient(v):
+        grad, jac = nlp.gradient_and_jacobian(v)
+        return sigma * grad + np.bincount(nlp.jacobian_cols, jac * lam[nlp.jacobian_rows], minlength=v.size)
+
+    fd = central_difference(lagrangian_gradient, z)
+    np.testing.assert_allclose(hess, fd, atol=1e-6 * max(1, np.abs(fd).max()))
+
+
+def reference_objective_and_constraints(nlp, z_hat):
+    """An independent, dense, JAX-traceable transcription of the same NLP (for tests only)."""
+    prob, mesh = nlp.problem, nlp.mesh
+    nx, nw = prob.n_states, prob.n_states + prob.n_controls
+    m = mesh.n_nodes
+    z = z_hat * nlp.z_scale
+    w = z[: m * nw].reshape(m, nw)
+    theta = z[m * nw :]
+    shares = np.asarray(mesh.fractions) / np.sum(mesh.fractions)
+    tied = not mesh.free_breaks and mesh.n_segments > 1  # durations as variables, tied to t_f by rows
+    breaks = theta if mesh.free_breaks else np.cumsum(shares) * theta[-1]
+    durations = theta[:-1] if tied else jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
+    defects, objective = [], 0.0
+    for k, (n, off) in enumerate(zip(mesh.points, mesh.offsets)):
+        x, u = w[off : off + n, :nx], w[off : off + n, nx:]
+        f = jax.vmap(prob.dynamics, in_axes=(0, 0, None))(x, u, prob.params)
+        cost = jax.vmap(prob.running_cost, in_axes=(0, 0, None))(x, u, prob.params)
+        defects.append(chebyshev.differentiation_matrix(n) @ x - durations[k] / 2 * f)
+        objective = objective + durations[k] / 2 * chebyshev.clenshaw_curtis_weights(n) @ cost
+    path = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(w[:, :nx], w[:, nx:], prob.params)
+    checks = []
+    for k, tau, r in zip(nlp.checks.segment, nlp.checks.tau, nlp.checks.row):
+        n, off = mesh.points[k], mesh.offsets[k]
+        wc = chebyshev.interpolation_matrix(n, [tau])[0] @ w[off : off + n]
+        checks.append(prob.path_constraints(wc[:nx], wc[nx:], prob.params)[r])
+    free = mesh.free_breaks and mesh.n_segments > 1
+    order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if free else []
+    if tied:
+        order = [durations[k] - shares[k] * theta[-1] for k in range(mesh.n_segments)]
+    g = jnp.concatenate(
+        [
+            jnp.concatenate(defects).ravel(),
+            path[nlp.node_rows],
+            jnp.array(checks).reshape(-1),
+            jnp.array(order).reshape(-1),
+        ]
+    )
+    return objective + prob.time_weight * breaks[-1], g
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng):
+    nlp = make_nlp(problem, variant, rng)
+
+    def constraints(z):
+        return reference_objective_and_constraints(nlp, z)[1]
+
+    def lagrangian(z, lam):
+        obj, g = reference_objective_and_constraints(nlp, z)
+        return 0.3 * obj + lam @ g
+
+    jac_mask = dense(nlp.jacobian_rows, nlp.jacobian_cols, 1.0, (nlp.n_constraints, nlp.n_variables)) > 0
+    hess_mask = dense(nlp.hessian_rows, nlp.hessian_cols, 1.0, (nlp.n_variables,) * 2) > 0
+    hess_mask |= hess_mask.T
+    jacobian, hessian = jax.jit(jax.jacfwd(constraints)), jax.jit(jax.hessian(lagrangian))
+    for _ in range(3):
+        z = jnp.asarray(random_point(nlp, rng))
+        lam = jnp.asarray(rng.standard_normal(nlp.n_constraints))
+        obj, g = reference_objective_and_constraints(nlp, z)
+        nlp_obj, nlp_g = nlp.objective_and_constraints(np.asarray(z))
+        np.testing.assert_allclose(nlp_g, g, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(nlp_obj, obj, rtol=1e-12)
+        full_jac = np.asarray(jacobian(z))
+        full_hess = np.asarray(hessian(z, lam))
+        assert np.abs(full_jac[~jac_mask]).max(initial=0) == 0
+        assert np.abs(full_hess[~hess_mask]).max(initial=0) < 1e-12
+
+
+def test_no_compilation_for_a_new_mesh(problem):
+    from jaxtraj.ocp import compilation_count
+
+    build_nlp(problem, Mesh.single(10)).warm_up(np.ones(10 * 17 + 1))
+    before = compilation_count()
+    for mesh in (Mesh.single(23), Mesh((15, 20, 9)), Mesh.single(130)):
+        nlp = build_nlp(problem, mesh)
+        nlp.warm_up(np.ones(nlp.n_variables))
+    assert compilation_count() == before
+
+
+def test_pattern_sizes_grow_linearly_with_segments(problem):
+    # per-node blocks + D blocks: doubling the segments (same points each) doubles the nonzeros
+    # up to the t_f border, i.e. no dense coupling between segments
+    a = build_nlp(problem, Mesh.uniform(2, 10))
+    b = build_nlp(problem, Mesh.uniform(4, 10))
+    ratio = b.jacobian_rows.size / a.jacobian_rows.size
+    assert 1.9 < ratio < 2.1
+    assert 1.9 < b.hessian_rows.size / a.hessian_rows.size < 2.1
+
+
+def test_boundary_values_are_fixed_bounds(problem):
+    nlp = build_nlp(problem, Mesh.single(8))
+    lo, hi = nlp.lower * nlp.z_scale, nlp.upper * nlp.z_scale
+    nw = problem.n_states + problem.n_controls
+    first, last = slice(0, nw), slice(7 * nw, 8 * nw)
+    for sl, x, u in (
+        (first, problem.initial_state, problem.initial_control),
+        (last, problem.final_state, problem.final_control),
+    ):
+        np.testing.assert_array_equal(lo[sl], np.concatenate([x, u]))
+        np.testing.assert_array_equal(hi[sl], np.concatenate([x, u]))
+    assert np.all(np.log2(nlp.z_scale) == np.round(np.log2(nlp.z_scale)))  # exact scaling
+
+
+def test_mesh_takes_a_scalar_of_any_number_type_and_names_a_fractional_one():
+    assert Mesh(15.0).points == Mesh(np.int64(15)).points == Mesh(15).points == (15,)
+    with pytest.raises(ValueError, match="integer number of points"):
+        Mesh(15.5)
+
+
+def test_mesh_point_layout_and_time_map():
+    mesh = Mesh((4, 3, 5), (0.5, 0.2, 0.3))
+    assert mesh.point_node.tolist() == [0, 1, 2, 3, 3, 4, 5, 5, 6, 7, 8, 9]
+    assert mesh.point_segment.tolist() == [0] * 4 + [1] * 3 + [2] * 5
+    breaks = mesh.break_fractions() * 2.0
+    times = mesh.node_times(breaks)
+    np.testing.assert_allclose(times[[0, 3, 5, 9]], [0.0, 1.0, 1.4, 2.0])  # segment ends
+    np.testing.assert_allclose(times[1], 0.5 * (1 - np.cos(np.pi / 3)))  # tau = -cos(pi/3) in [0, 1]
+    seg, tau = mesh.locate(times, breaks)
+    np.testing.assert_allclose(Mesh.time_of(seg, tau, breaks), times, atol=1e-15)  # locate inverts time_of
+
+
+@pytest.mark.parametrize("segments", [1, 2, 6])
+def test_t_f_meets_only_the_duration_ties_on_a_psem_mesh(problem, segments):
+    """With fixed fractions and S > 1 segments, t_f's Jacobian column holds the S duration ties
+    only, each defect row meets one time variable, its own segment's duration, and a tie row is
+    ``h_k - s_k t_f``; one segment keeps ``theta = t_f`` in the defect rows (the PSM NLP)."""
+    mesh = Mesh((15,) * (segments - 1) + (12,), np.arange(1, segments + 1))
+    nlp = build_nlp(problem, mesh)
+    nw = problem.n_states + problem.n_controls
+    time_cols = nlp.jacobian_cols >= nlp.n_nodes * nw
+    defect_time = time_cols & (nlp.jacobian_rows < nlp.n_defects)
+    tf_col = nlp.n_variables - 1
+    rows, cols = nlp.jacobian_rows, nlp.jacobian_cols
+    if segments == 1:
+        assert nlp.n_variables == nlp.n_nodes * nw + 1 and nlp.n_constraints == nlp.n_defects + nlp.n_path_rows
+        assert np.array_equal(np.unique(rows[defect_time]), np.arange(nlp.n_defects))
+        return
+    ties = np.arange(nlp.n_constraints - segments, nlp.n_constraints)
+    assert np.array_equal(np.sort(rows[cols == tf_col]), ties)
+    point_of_row = rows[defect_time] // problem.n_states
+    segment_of_col = cols[defect_time] - nlp.n_nodes * nw
+    assert np.array_equal(segment_of_col, mesh.point_segment[point_of_row])  # its own duration only
+    assert np.unique(point_of_row).size == mesh.n_points
+    shares = np.arange(1, segments + 1) / np.arange(1, segments + 1).sum()
+    theta = np.concatenate([shares * 3.0, [3.0]])  # durations that are t_f = 3 s's shares: ties hold
+    z = np.concatenate([np.zeros(nlp.n_nodes * nw), theta]) / nlp.z_scale
+    g = nlp.objective_and_constraints(z)[1]
+    np.testing.assert_allclose(g[ties], 0.0, atol=1e-15)
+    assert np.array_equal(nlp.constraint_lower[ties], np.zeros(segments))
+    assert np.array_equal(nlp.constraint_upper[ties], np.zeros(segments))

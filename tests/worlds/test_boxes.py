@@ -1,0 +1,152 @@
+"""3D worlds' obstacle model: merged cell boxes, exact and smooth distances, the endpoint rule."""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxtraj as jt
+from jaxtraj.ocp import RefinementSettings, dense_times
+from jaxtraj.planning import plan
+from jaxtraj.uav import clearance, keep_out_excess, smooth_box_distance, uav_problem
+from jaxtraj.worlds import boxes, data_dir, load_world, world_from_dict
+
+WORLDS_3D = ["forest", "orchard", "random_spheres"]
+
+
+def brute_distance(points, world):
+    """Exact distance from points (K, 3) to every occupied cell box (K, n), cell by cell."""
+    centres = world.obstacle_centres
+    q = np.abs(points[:, None, :] - centres[None]) - world.cell_size / 2
+    return np.linalg.norm(np.maximum(q, 0.0), axis=2)
+
+
+def cell_of_box(world):
+    """Index of the box holding each occupied cell."""
+    b = world.boxes
+    cells = world.obstacle_cells
+    inside = np.all((cells[:, None] >= b.lower_cells[None]) & (cells[:, None] <= b.upper_cells[None]), axis=2)
+    assert np.all(inside.sum(axis=1) == 1)  # every cell in exactly one box
+    return np.argmax(inside, axis=1)
+
+
+@pytest.mark.parametrize("name", WORLDS_3D)
+def test_merged_boxes_are_exactly_the_occupied_cells(name):
+    world = load_world(name)
+    b = world.boxes
+    volume = np.prod(b.upper_cells - b.lower_cells + 1, axis=1).sum()
+    assert volume == len(world.obstacle_cells)  # disjoint (each cell in one box) and covering
+    cell_of_box(world)
+    assert len(b) < len(world.obstacle_cells) / 1.4
+    np.testing.assert_allclose(b.halves, ((b.upper_cells - b.lower_cells) / 2 + 0.5) * world.cell_size)
+
+
+def test_merging_joins_runs_and_keeps_gaps():
+    lower, upper = boxes.merge_cells([[0, 0, 0], [0, 0, 1], [0, 0, 2], [0, 0, 4], [1, 0, 0], [1, 0, 1], [1, 0, 2]])
+    assert sorted(zip(lower.tolist(), upper.tolist())) == [([0, 0, 0], [1, 0, 2]), ([0, 0, 4], [0, 0, 4])]
+
+
+@pytest.mark.parametrize("name", WORLDS_3D)
+def test_box_clearance_is_exact(name, rng):
+    world = load_world(name)
+    lo, hi = world.position_bounds[:, 0], world.position_bounds[:, 1]
+    points = lo + rng.random((3000, 3)) * (hi - lo)
+    required = world.boxes.required[cell_of_box(world)]
+    expected = (brute_distance(points, world) - required[None]).min(axis=1)
+    np.testing.assert_allclose(clearance(world, points), expected, atol=1e-12)
+    excess = np.maximum(required[None] - brute_distance(points, world), 0.0)
+    # a box's excess is its nearest cell's: sum over boxes, not cells
+    by_box = np.zeros((len(points), len(world.boxes)))
+    np.maximum.at(by_box.T, cell_of_box(world), excess.T)
+    np.testing.assert_allclose(keep_out_excess(world, points), by_box.sum(axis=1), atol=1e-12)
+
+
+@pytest.mark.parametrize("halves", [[0.05, 0.05, 0.05], [0.05, 0.05, 0.5], [0.3, 0.05, 0.2]])
+def test_smooth_distance_bounds_the_exact_one(halves, rng):
+    centre = np.zeros((1, 3))
+    h = np.array([halves])
+    near_surface = np.sign(rng.normal(size=(20000, 3))) * (h + rng.uniform(-3e-3, 3e-3, (20000, 3)))
+    near_surface *= rng.random((20000, 3)) < 0.7  # faces, edges and corners
+    points = np.concatenate([rng.uniform(-0.8, 0.8, (20000, 3)), near_surface])
+    f = jax.jit(jax.vmap(lambda p: smooth_box_distance(p, jnp.asarray(centre), jnp.asarray(h))[0]))
+    smooth = np.asarray(f(points))
+    q = np.abs(points) - h
+    outside = q.max(axis=1) > 0
+    exact = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    assert np.all(smooth[outside] <= exact[outside] + boxes.SMOOTHING_BOUND)
+    assert np.all(smooth[outside] >= exact[outside] - 1e-6)
+    assert np.mean(smooth[~outside] < 0) > 0.85  # signed: negative inside, except within eps of the surface
+    inside = rng.uniform(-0.999, 0.999, (2000, 3)) * h
+    grad = np.asarray(jax.vmap(jax.grad(lambda p: smooth_box_distance(p, jnp.asarray(centre), jnp.asarray(h))[0]))(
+        jnp.asarray(inside)))  # fmt: skip
+    # not flat inside, so IPOPT can push out (flat only within ~eps of a symmetry plane), and outwards
+    assert np.quantile(np.linalg.norm(grad, axis=1), 0.01) > 0.5
+    assert np.mean(np.sum(grad * inside, axis=1) > 0) > 0.99
+
+
+@pytest.mark.parametrize("name", WORLDS_3D)
+def test_satisfied_box_rows_keep_the_exact_clearance(name, rng):
+    world = load_world(name)
+    problem = uav_problem(world)
+    lo, hi = world.position_bounds[:, 0], world.position_bounds[:, 1]
+    x = np.zeros((20000, 13))
+    x[:, :3] = lo + rng.random((20000, 3)) * (hi - lo)
+    rows = np.asarray(jax.jit(jax.vmap(lambda xi: problem.path_constraints(xi, jnp.zeros(4), problem.params)))(x))
+    ok = rows.min(axis=1) >= 0
+    assert ok.sum() > 1000
+    assert clearance(world, x[ok, :3]).min() >= -1e-12
+
+
+def test_endpoint_rule_relaxes_only_cells_next_to_the_endpoints():
+    for name, relaxed_ends in (("forest", {"goal"}), ("orchard", {"start", "goal"}), ("random_spheres", set())):
+        world = load_world(name)
+        b = world.boxes
+        r = world.safe_radius
+        ends = {"start": world.start, "goal": world.goal}
+        assert {k for k, e in ends.items() if brute_distance(e[None], world).min() < r} == relaxed_ends
+        for k in np.flatnonzero(b.relaxed):
+            assert np.array_equal(b.lower_cells[k], b.upper_cells[k])  # a single cell
+            own = [float(np.linalg.norm(np.maximum(np.abs(e - b.centres[k]) - b.halves[k], 0))) for e in ends.values()]
+            assert b.required[k] == pytest.approx(min(own)) and min(own) < r
+            reach = r + 1.5 * math.sqrt(3) * world.cell_size  # the neighbourhood the relaxation acts in
+            assert min(np.linalg.norm(e - b.centres[k]) + np.linalg.norm(b.halves[k]) for e in ends.values()) <= reach
+        assert np.all(b.required[~b.relaxed] == r)
+        problem = uav_problem(world)  # not refused: the fixed endpoints satisfy every row
+        for e in ends.values():
+            x = np.concatenate([e, np.zeros(3), [1, 0, 0, 0], np.zeros(3)])
+            assert np.asarray(problem.path_constraints(jnp.asarray(x), jnp.zeros(4), problem.params)).min() >= 0
+
+
+def test_random_spheres_obstacles_block_the_planner():
+    world = load_world("random_spheres")
+    assert not np.any(world.grid == 1) and world.blocked.sum() == len(world.obstacle_cells)
+    path = plan(world)
+    legs = np.diff(path.waypoints_m, axis=0)
+    points = np.concatenate([a + np.linspace(0, 1, 200)[:, None] * d for a, d in zip(path.waypoints_m[:-1], legs)])
+    assert brute_distance(points, world).min() > 0  # never through an obstacle cell
+
+
+def pillar_world() -> dict:
+    """A 3D world with a pillar of cells between start and goal, and two cells far from both."""
+    data = json.loads((data_dir() / "random_spheres.json").read_text())
+    cells = [[i, j, k] for i in (4, 5) for j in (3, 4, 5) for k in range(4)] + [[0, 9, 4], [9, 9, 4]]  # + far ones
+    data.update(name="pillar", obstacles=cells, start=[1, 4, 1], goal=[8, 4, 1], lazy_theta_path=[[1, 4, 1], [8, 4, 1]],
+                astar_path=[[1, 4, 1], [8, 4, 1]])  # fmt: skip
+    data["metric"].update(start_m=[-1.6, -0.4, 0.4], goal_m=[1.2, -0.4, 0.4])
+    return data
+
+
+@pytest.mark.slow
+def test_pillar_world_is_planned_clear_of_the_boxes_on_the_dense_trajectory():
+    world = world_from_dict(pillar_world(), "pillar")
+    result = jt.plan_trajectory(world, method=jt.PSM(), guess="position", settings=RefinementSettings(time_limit_s=120))
+    assert result.success, result.refinement.stop_reason
+    sol = result.solution
+    t = dense_times(sol.mesh, sol.break_times, 200)
+    gap = brute_distance(sol.state(t)[:, :3], world).min(axis=1) - world.safe_radius
+    assert gap.min() >= -1e-3  # the stop rule's tolerance, on the exact cell boxes
+    assert result.measures["min_clearance_dense"] == pytest.approx(gap.min(), abs=1e-6)
+    assert result.measures["path_rows"] < sol.mesh.n_nodes * len(world.boxes)  # rows pruned
