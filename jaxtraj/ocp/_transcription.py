@@ -1,7 +1,8 @@
 """OCP + Mesh -> NLP: Chebyshev pseudospectral (element) transcription with sparse derivatives.
 
-Decision vector ``z = [w_0, ..., w_{M-1}, theta]`` where ``w_j = [x_j, u_j]`` are the state
-and control at the ``M`` distinct nodes of the mesh and ``theta`` the time variables. Segment
+Decision vector ``z = [w_0, ..., w_{M-1}, y_0, ..., y_{L-1}, theta]`` where ``w_j = [x_j, u_j]``
+are the state and control at the ``M`` distinct nodes of the mesh, ``y_l`` the lifted variables
+of the ``L`` check locations (below) and ``theta`` the time variables. Segment
 ``k`` spans ``[T_{k-1}, T_k]`` with duration ``h_k = T_k - T_{k-1}`` (``T_0 = 0``, ``T_S = t_f``).
 The break times are a linear map of ``theta``, ``T = B theta``:
 
@@ -34,9 +35,17 @@ Constraints ``g(z)``, in this order:
    collocated by both of their segments): ``sum_l D_k[i, l] x_{k,l} - h_k / 2 f(x_{k,i}, u_{k,i})``;
 2. path constraints ``h_r(x_j, u_j)`` at the nodes, for the ``(j, r)`` of the row mask (all
    by default; row-major order);
-3. check rows ``h_r(w_k(tau_c))`` between the nodes, on segment ``k``'s interpolant (see
-   :mod:`jaxtraj.ocp._checks`; none by default);
-4. for ``S > 1``, the time rows (linear): with fixed fractions the duration ties
+3. check rows ``h_r(y_l)`` between the nodes (see :mod:`jaxtraj.ocp._checks`; none by default),
+   in the lifted variables of their location ``l = (k, tau)``;
+4. the lifting rows ``y_l - sum_j l_j(tau) w_{k,j}[lifted] = 0``: ``y_l`` is segment ``k``'s
+   interpolant at ``tau``, in the node variables the path rows read (positions, for obstacles).
+   The NLP is the same as with ``h_r`` of the interpolant itself; its sparsity is not. There a
+   check row held an entry for every node of its segment (``N_k`` x the row's pattern), and
+   every row checked at one location repeated them; lifted, a location's ``n_y`` lifting rows
+   hold them once and each check row holds only its pattern in ``y_l``. Measured on orchard's
+   first solve (PSM, 15 points, 110 boxes at 14 locations): 78 195 Jacobian nonzeros, of which
+   69 300 were the check rows';
+5. for ``S > 1``, the time rows (linear): with fixed fractions the duration ties
    ``h_k - s_k t_f = 0``; with free break times every segment keeps a share of the flight,
    ``h_k - min_fraction * T_S >= 0`` (they keep the break times ordered and stop a segment from
    collapsing to zero length, where its points would all sit at one instant).
@@ -46,10 +55,11 @@ weights; ``rho`` is the problem's ``time_weight``).
 
 Derivatives are exact (JAX, :mod:`jaxtraj.ocp._kernels`) and structurally sparse. The Jacobian
 pattern is the constant differentiation-matrix entries, per-point ``n_x x n_w`` dynamics
-blocks, the time columns, per-node path blocks and, per check row, the path block of every node
-of its segment; the Hessian of the Lagrangian is block diagonal per node (``n_w x n_w``) plus
-the rows of the break times plus, for segments with check rows, the node-to-node couplings of
-the path Hessian's entries. Only those nonzeros are
+blocks, the time columns, per-node path blocks, per check row its path block in its location's
+lifted variables, and per lifting row its lifted variable and the lifted entries of its
+segment's nodes; the Hessian of the Lagrangian is block diagonal per node (``n_w x n_w``) plus
+the rows of the break times plus, per check location, the path Hessian's entries in its lifted
+variables. Only those nonzeros are
 handed to IPOPT; no dense Jacobian or Hessian of the whole NLP is formed.
 
 The NLP works in scaled variables ``z = s * z_hat`` with ``s`` powers of two (exact), so
@@ -105,15 +115,16 @@ class NLPArrays:
         path_entry_row: path row of each such entry.
         path_entry_col: node variable of each such entry.
         check_interp: interpolation weights of the distinct check locations ``(L, M)``
-            (several rows checked at one place share it, and one kernel evaluation).
+            (several rows checked at one place share it, its lifted variables and one kernel
+            evaluation).
         check_location: location of each check row ``(C,)``, an index into ``check_interp``.
+        lifted: the node variables that the path rows read ``(n_y,)``, lifted at every location.
         check_entry: check row of each check-row Jacobian entry.
-        check_entry_col: node variable of each such entry.
-        check_entry_weight: ``l_j(tau_c)`` of each such entry.
+        check_entry_col: node variable of each such entry (one of ``lifted``).
+        lift_values: the constant Jacobian entries of the lifting rows.
         check_hess_entry: check location of each check-row Hessian entry.
         check_hess_a: first path-Hessian index of each such entry.
         check_hess_b: second path-Hessian index of each such entry.
-        check_hess_weight: ``l_j l_k`` of each such entry.
         hess_target: Hessian nonzero that each raw Hessian value adds into.
         jac_scale: variable scale of each Jacobian nonzero's column.
         hess_scale: product of the variable scales of each Hessian nonzero.
@@ -140,13 +151,13 @@ class NLPArrays:
     path_entry_col: np.ndarray
     check_interp: np.ndarray
     check_location: np.ndarray
+    lifted: np.ndarray
     check_entry: np.ndarray
     check_entry_col: np.ndarray
-    check_entry_weight: np.ndarray
+    lift_values: np.ndarray
     check_hess_entry: np.ndarray
     check_hess_a: np.ndarray
     check_hess_b: np.ndarray
-    check_hess_weight: np.ndarray
     hess_target: np.ndarray
     jac_scale: np.ndarray
     hess_scale: np.ndarray
@@ -164,7 +175,8 @@ class NLP:
         constraint_lower, constraint_upper: bounds of ``g``.
         jacobian_rows, jacobian_cols: Jacobian pattern (COO, unique entries).
         hessian_rows, hessian_cols: lower-triangular Hessian pattern (COO, unique entries).
-        n_defects, n_path_rows, n_check_rows: sizes of the first three constraint blocks.
+        n_defects, n_path_rows, n_check_rows, n_lift_rows: sizes of the first four constraint
+            blocks (the time rows follow).
         node_rows: the row mask ``(M, n_path)`` of the node path rows; checks: the check points.
     """
 
@@ -187,6 +199,7 @@ class NLP:
     n_defects: int
     n_path_rows: int
     n_check_rows: int
+    n_lift_rows: int
     node_rows: np.ndarray
     checks: CheckPoints
 
@@ -200,40 +213,49 @@ class NLP:
         fractions, ``S > 1``)."""
         return self.arrays.theta_map.shape[0] > self.mesh.n_segments
 
+    @property
+    def theta_start(self) -> int:
+        """Column of the first time variable (after the node variables and the lifted ones)."""
+        return self.n_variables - self.arrays.theta_map.shape[0]
+
     def _split(self, z_hat: np.ndarray):
-        """Node variables ``(M, n_w)``, time variables ``theta``, break times ``T_1..T_S`` ``(S,)`` and
-        half durations per point ``(P,)``."""
+        """Node variables ``(M, n_w)``, time variables ``theta``, break times ``T_1..T_S`` ``(S,)``,
+        half durations per point ``(P,)`` and the variables at the check locations ``(L, n_w)``:
+        the interpolants', with the lifted entries the lifted variables."""
         a = self.arrays
         nw = self.problem.n_states + self.problem.n_controls
         z = np.asarray(z_hat, dtype=float) * self.z_scale
         w = z[: self.n_nodes * nw].reshape(self.n_nodes, nw)
-        theta = z[self.n_nodes * nw :]
+        theta = z[self.theta_start :]
         durations = a.duration_map @ theta
-        return w, theta, a.break_map @ theta, 0.5 * durations[a.point_segment]
+        located = a.check_interp @ w
+        located[:, a.lifted] = z[self.n_nodes * nw : self.theta_start].reshape(len(located), a.lifted.size)
+        return w, theta, a.break_map @ theta, 0.5 * durations[a.point_segment], located
 
     # -- evaluation (scaled variables), NumPy in, NumPy out -------------------------------
     def objective_and_constraints(self, z_hat: np.ndarray) -> tuple[float, np.ndarray]:
         a = self.arrays
-        w, theta, breaks, half_h = self._split(z_hat)
+        w, theta, breaks, half_h, located = self._split(z_hat)
         f, cost, path = node_values(self.model, w, self.problem.params)
         node = a.point_node
         defects = a.diff @ w[:, : self.problem.n_states] - half_h[:, None] * f[node]
         objective = float(np.dot(half_h * a.quad_weight, cost[node])) + self.problem.time_weight * breaks[-1]
         rows = [defects.ravel(), path[self.node_rows]]
         if self.n_check_rows:
-            check_path = node_values(self.model, a.check_interp @ w, self.problem.params)[2]
+            check_path = node_values(self.model, located, self.problem.params)[2]
             rows.append(check_path[a.check_location, self.checks.row])
+            rows.append((located[:, a.lifted] - (a.check_interp @ w)[:, a.lifted]).ravel())
         return objective, np.concatenate(rows + [a.time_rows @ theta])
 
     def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, pat = self.arrays, self.patterns
-        w, _, _, half_h = self._split(z_hat)
+        w, _, _, half_h, located = self._split(z_hat)
         f, jf, cost, grad_cost, jh = node_first(self.model, w, self.problem.params)
         seg, node, qw = a.point_segment, a.point_node, a.quad_weight
         grad_w = (a.collect @ (half_h * qw))[:, None] * grad_cost
         d_duration = np.bincount(seg, 0.5 * qw * cost[node], minlength=self.mesh.n_segments)
         d_theta = a.duration_map.T @ d_duration + self.problem.time_weight * a.break_map[-1]
-        grad = np.concatenate([grad_w.ravel(), d_theta]) * self.z_scale
+        grad = np.concatenate([grad_w.ravel(), np.zeros(self.theta_start - w.size), d_theta]) * self.z_scale
         dyn = -half_h[:, None] * jf[node][:, pat.dyn_rows, pat.dyn_cols] + a.diff_diag[:, None] * a.diagonal
         f_points = f[node]
         values = np.concatenate(
@@ -242,25 +264,26 @@ class NLP:
                 dyn.ravel(),
                 (-0.5 * a.time_entry_coef[:, None] * f_points[a.time_entry_point]).ravel(),
                 jh[a.path_entry_node, a.path_entry_row, a.path_entry_col],
-                self._check_jacobian(w),
+                self._check_jacobian(located),
+                a.lift_values,
                 a.time_rows_values,
             ]
         )
         return grad, values * a.jac_scale
 
-    def _check_jacobian(self, w: np.ndarray) -> np.ndarray:
-        """Jacobian values of the check rows: ``l_j(tau_c) dh_r/dw (w(tau_c))`` per entry."""
+    def _check_jacobian(self, located: np.ndarray) -> np.ndarray:
+        """Jacobian values of the check rows in their lifted variables, ``dh_r/dy`` per entry."""
         a = self.arrays
         if not self.n_check_rows:
             return np.zeros(0)
-        jh = node_first(self.model, a.check_interp @ w, self.problem.params)[4]
+        jh = node_first(self.model, located, self.problem.params)[4]
         entry = a.check_entry
-        return a.check_entry_weight * jh[a.check_location[entry], self.checks.row[entry], a.check_entry_col]
+        return jh[a.check_location[entry], self.checks.row[entry], a.check_entry_col]
 
     def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
         a, pat = self.arrays, self.patterns
         nx = self.problem.n_states
-        w, _, _, half_h = self._split(z_hat)
+        w, _, _, half_h, located = self._split(z_hat)
         lam = np.asarray(multipliers)[: self.n_defects].reshape(-1, nx)
         mu = np.zeros(self.node_rows.shape)
         mu[self.node_rows] = np.asarray(multipliers)[self.n_defects : self.n_defects + self.n_path_rows]
@@ -282,15 +305,9 @@ class NLP:
             weights = np.zeros((n_places, self.problem.n_path))
             np.add.at(weights, (a.check_location, self.checks.row), nu)
             check_hess = node_second(
-                self.model,
-                a.check_interp @ w,
-                np.zeros(n_places),
-                np.zeros((n_places, nx)),
-                weights,
-                self.problem.params,
+                self.model, located, np.zeros(n_places), np.zeros((n_places, nx)), weights, self.problem.params
             )[0]
-            entry = a.check_hess_entry
-            raw.append(a.check_hess_weight * check_hess[entry, a.check_hess_a, a.check_hess_b])
+            raw.append(check_hess[a.check_hess_entry, a.check_hess_a, a.check_hess_b])
         values = np.bincount(a.hess_target, weights=np.concatenate(raw), minlength=self.hessian_rows.size)
         return values * a.hess_scale
 
@@ -300,12 +317,14 @@ class NLP:
         (s; the time variables are ``theta_map @ T``: ``t_f``, and with fixed fractions and ``S > 1``
         the durations ``T_k - T_{k-1}`` before it)."""
         w = np.concatenate([np.asarray(states, float), np.asarray(controls, float)], axis=1)
-        z = np.concatenate([w.ravel(), self.arrays.theta_map @ np.asarray(break_times, float)])
+        a = self.arrays
+        lifted = (a.check_interp @ w)[:, a.lifted]  # the interpolants' values: the lifting rows hold
+        z = np.concatenate([w.ravel(), lifted.ravel(), a.theta_map @ np.asarray(break_times, float)])
         return z / self.z_scale
 
     def unpack(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Node states ``(M, n_x)``, controls ``(M, n_u)`` and break times ``(S + 1,)`` (with ``T_0 = 0``)."""
-        w, _, breaks, _ = self._split(z_hat)
+        w, _, breaks, _, _ = self._split(z_hat)
         nx = self.problem.n_states
         return w[:, :nx].copy(), w[:, nx:].copy(), np.concatenate([[0.0], breaks])
 
@@ -338,8 +357,9 @@ def nlp_bytes(problem: OCP, mesh: Mesh, *, node_rows: np.ndarray | None = None, 
     differentiation matrix makes dense, ``8 (N_k n_w)^2`` per segment of ``N_k`` points, and the
     Jacobian triplets (16 bytes per nonzero): ``n_x N_k (N_k - 1)`` differentiation entries per
     segment, ``n_x n_w`` per collocation point, and at most ``n_w`` per node path row (those of the
-    mask ``node_rows``; default every row at every node) and ``n_w`` per node of its segment for
-    each of the ``check_rows``.
+    mask ``node_rows``; default every row at every node) and, as a bound, ``n_w`` per node of its
+    segment for each of the ``check_rows`` (its location's lifting rows, were it the only row
+    there, plus its own entries).
     """
     nx, nw = problem.n_states, problem.n_states + problem.n_controls
     jacobian = sum(nx * n * (n - 1) + n * nx * nw for n in mesh.points)
@@ -444,7 +464,19 @@ def transcribe(
     # every (collocation point, time variable) that its duration depends on
     time_entry_point, time_entry_var = np.nonzero(duration_map[point_segment])
     time_entry_coef = duration_map[point_segment[time_entry_point], time_entry_var]
-    break_col = n_nodes * nw  # column of theta_0
+    # check locations: distinct (segment, tau); each holds the lifted node variables (those the
+    # path rows read), after the node variables and before theta
+    n_check = len(checks)
+    places, check_location = np.unique(np.column_stack([checks.segment, checks.tau]), axis=0, return_inverse=True)
+    check_location = check_location.reshape(-1).astype(np.int64)
+    located = CheckPoints(places[:, 0].astype(np.int64), places[:, 1], np.zeros(len(places), np.int64))
+    check_interp = located.interpolation(mesh)
+    lifted = np.unique(patterns.path_cols).astype(np.int64)
+    n_loc, n_y = len(located), lifted.size
+    lift_of = np.full(nw, -1, dtype=np.int64)
+    lift_of[lifted] = np.arange(n_y)
+    lift_col = n_nodes * nw  # column of the first lifted variable
+    break_col = lift_col + n_loc * n_y  # column of theta_0
 
     # ---- Jacobian pattern, in the order of ``NLP.gradient_and_jacobian`` -----------------
     rows = [np.concatenate(jac_r)]
@@ -460,44 +492,35 @@ def transcribe(
     path_entry_row, path_entry_col = patterns.path_rows[entry], patterns.path_cols[entry]
     rows.append(n_defects + row_index[path_entry_node, path_entry_row])
     cols.append(path_entry_node * nw + path_entry_col)
-    # check rows: Jacobian entries for every node of the check's segment times the path pattern
-    # of its row; Hessian entries l_j l_k H between every pair of nodes (j, k) of the segment, once
-    # per check location (H: of the rows' multiplier-weighted sum there)
-    n_check = len(checks)
-    places, check_location = np.unique(np.column_stack([checks.segment, checks.tau]), axis=0, return_inverse=True)
-    check_location = check_location.reshape(-1).astype(np.int64)
-    located = CheckPoints(places[:, 0].astype(np.int64), places[:, 1], np.zeros(len(places), np.int64))
-    check_interp = located.interpolation(mesh)
-    check_entry, check_node, check_col = [], [], []
-    hc_entry, hc_row, hc_col, hc_a, hc_b = [], [], [], [], []
-    pa, pb = patterns.path_hess_rows, patterns.path_hess_cols
-    for c in range(n_check):
-        k = checks.segment[c]
-        nodes = offsets[k] + np.arange(mesh.points[k])
-        wcols = patterns.path_cols[patterns.path_rows == checks.row[c]]
-        check_entry.append(np.full(nodes.size * wcols.size, c))
-        check_node.append(np.repeat(nodes, wcols.size))
-        check_col.append(np.tile(wcols, nodes.size))
-    for c in range(len(located)):
+    # check rows: the path pattern of their row, in their location's lifted variables y; the
+    # lifting rows y_(l,i) - sum_j l_j(tau_l) w_(j,i) = 0 tie each lifted variable to its
+    # segment's interpolant (see the module docstring); the check rows' Hessian entries are
+    # those of the path Hessian in y, once per location (of the rows' multiplier-weighted sum)
+    row_of = patterns.path_rows[None, :] == checks.row[:, None]  # (C, path-pattern entries)
+    check_entry, entry = np.nonzero(row_of)
+    check_col = patterns.path_cols[entry].astype(np.int64)
+    rows.append(n_defects + n_path_rows + check_entry)
+    cols.append(lift_col + check_location[check_entry] * n_y + lift_of[check_col])
+    lift_row0 = n_defects + n_path_rows + n_check
+    n_lift_rows = n_loc * n_y
+    lift_r, lift_c, lift_v = [np.arange(n_lift_rows)], [lift_col + np.arange(n_lift_rows)], [np.ones(n_lift_rows)]
+    for c in range(n_loc):
         k = located.segment[c]
         nodes = offsets[k] + np.arange(mesh.points[k])
-        nj, nl = (g.ravel() for g in np.meshgrid(nodes, nodes, indexing="ij"))
-        r = (nj[:, None] * nw + pa[None, :]).ravel()
-        q = (nl[:, None] * nw + pb[None, :]).ravel()
-        lower_triangle = r >= q
-        hc_entry.append(np.full(int(lower_triangle.sum()), c))
-        hc_row.append(r[lower_triangle])
-        hc_col.append(q[lower_triangle])
-        hc_a.append(np.tile(pa, nj.size)[lower_triangle])
-        hc_b.append(np.tile(pb, nj.size)[lower_triangle])
-    cat = lambda parts: np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)  # noqa: E731
-    check_entry, check_node, check_col = cat(check_entry), cat(check_node), cat(check_col)
-    hc_entry, hc_row, hc_col, hc_a, hc_b = (cat(v) for v in (hc_entry, hc_row, hc_col, hc_a, hc_b))
-    rows.append(n_defects + n_path_rows + check_entry)
-    cols.append(check_node * nw + check_col)
-    check_entry_weight = check_interp[check_location[check_entry], check_node]
+        lift_r.append(np.repeat(c * n_y + np.arange(n_y), nodes.size))
+        lift_c.append((nodes[None, :] * nw + lifted[:, None]).ravel())
+        lift_v.append(np.tile(-check_interp[c, nodes], n_y))
+    rows.append(lift_row0 + np.concatenate(lift_r))
+    cols.append(np.concatenate(lift_c))
+    lift_values = np.concatenate(lift_v)
+    pa, pb = patterns.path_hess_rows, patterns.path_hess_cols
+    triangle = lift_of[pa] >= lift_of[pb]
+    hc_entry = np.repeat(np.arange(n_loc), int(triangle.sum()))
+    hc_a, hc_b = np.tile(pa[triangle], n_loc), np.tile(pb[triangle], n_loc)
+    hc_row = lift_col + hc_entry * n_y + lift_of[hc_a]
+    hc_col = lift_col + hc_entry * n_y + lift_of[hc_b]
     order_r, order_c = np.nonzero(time_rows)
-    rows.append(n_defects + n_path_rows + n_check + order_r)
+    rows.append(lift_row0 + n_lift_rows + order_r)
     cols.append(break_col + order_c)
     jacobian_rows = np.concatenate(rows).astype(np.int64)
     jacobian_cols = np.concatenate(cols).astype(np.int64)
@@ -508,8 +531,7 @@ def transcribe(
     tc = patterns.time_cols
     cross_r = np.repeat(break_col + time_entry_var, tc.size)
     cross_c = (point_node[time_entry_point][:, None] * nw + tc[None, :]).ravel()
-    check_hess_weight = check_interp[hc_entry, hc_row // nw] * check_interp[hc_entry, hc_col // nw]
-    n_cols_total = n_nodes * nw + n_theta
+    n_cols_total = break_col + n_theta
     raw_rows = np.concatenate([h_rows, cross_r, hc_row]).astype(np.int64)
     raw_cols = np.concatenate([h_cols, cross_c, hc_col]).astype(np.int64)
     hess_keys, hess_target = np.unique(raw_rows * n_cols_total + raw_cols, return_inverse=True)
@@ -518,7 +540,7 @@ def transcribe(
     # ---- scaling and bounds ------------------------------------------------------------
     w_scale = np.concatenate([problem.state_scale, problem.control_scale])
     t_scale = 2.0 ** np.round(np.log2(max(time_scale, 1e-12)))
-    z_scale = np.concatenate([np.tile(w_scale, n_nodes), np.full(n_theta, t_scale)])
+    z_scale = np.concatenate([np.tile(w_scale, n_nodes), np.tile(w_scale[lifted], n_loc), np.full(n_theta, t_scale)])
     lower_w = np.tile(np.concatenate([problem.state_lower, problem.control_lower]), (n_nodes, 1))
     upper_w = np.tile(np.concatenate([problem.state_upper, problem.control_upper]), (n_nodes, 1))
     for node_idx, xs, us in (
@@ -535,16 +557,18 @@ def transcribe(
     if theta_map.shape[0] > n_seg:  # durations as variables: free; their rows keep them t_f's shares
         lower_t[:n_seg], upper_t[:n_seg] = -np.inf, np.inf
     lower_t[-1] = tf_min  # theta's last entry is T_S = t_f
-    lower = np.concatenate([lower_w.ravel(), lower_t]) / z_scale
-    upper = np.concatenate([upper_w.ravel(), upper_t]) / z_scale
+    free_y = np.full(n_loc * n_y, np.inf)  # the interpolant between the nodes is not bounded
+    lower = np.concatenate([lower_w.ravel(), -free_y, lower_t]) / z_scale
+    upper = np.concatenate([upper_w.ravel(), free_y, upper_t]) / z_scale
     n_time_rows = time_rows.shape[0]
     time_upper = np.full(n_time_rows, np.inf if mesh.free_breaks else 0.0)
     node_row_of = np.nonzero(node_rows)[1]
+    lifts, defect_bounds = np.zeros(n_lift_rows), np.zeros(n_defects)
     constraint_lower = np.concatenate(
-        [np.zeros(n_defects), problem.path_lower[node_row_of], problem.path_lower[checks.row], np.zeros(n_time_rows)]
+        [defect_bounds, problem.path_lower[node_row_of], problem.path_lower[checks.row], lifts, np.zeros(n_time_rows)]
     )
     constraint_upper = np.concatenate(
-        [np.zeros(n_defects), problem.path_upper[node_row_of], problem.path_upper[checks.row], time_upper]
+        [defect_bounds, problem.path_upper[node_row_of], problem.path_upper[checks.row], lifts, time_upper]
     )
     collect = sp.csr_matrix((np.ones(n_points), (point_node, np.arange(n_points))), shape=(n_nodes, n_points))
     arrays = NLPArrays(
@@ -569,13 +593,13 @@ def transcribe(
         path_entry_col=path_entry_col,
         check_interp=check_interp,
         check_location=check_location,
+        lifted=lifted,
         check_entry=check_entry,
         check_entry_col=check_col,
-        check_entry_weight=check_entry_weight,
+        lift_values=lift_values,
         check_hess_entry=hc_entry,
         check_hess_a=hc_a,
         check_hess_b=hc_b,
-        check_hess_weight=check_hess_weight,
         hess_target=hess_target.ravel(),
         jac_scale=z_scale[jacobian_cols],
         hess_scale=z_scale[hessian_rows] * z_scale[hessian_cols],
@@ -600,6 +624,7 @@ def transcribe(
         n_defects=n_defects,
         n_path_rows=n_path_rows,
         n_check_rows=n_check,
+        n_lift_rows=n_lift_rows,
         node_rows=node_rows,
         checks=checks,
     )

@@ -19,9 +19,12 @@ mapped here, by what each multiplier approximates in the continuous problem:
   duration variable to ``t_f``, :mod:`jaxtraj.ocp._transcription`) follow from the others: a duration
   is a free variable, so its dual-feasibility equation at the new point gives its row's
   multiplier exactly (they approximate the negated Hamiltonian, constant along the flight).
+* **Lifting-row multipliers** (the rows that tie a check location's lifted variables to the
+  interpolant) follow from the check rows' the same way: a lifted variable is free and appears
+  only in its lifting row and the check rows at its location.
 
 On the same mesh, the same rows and the same break times, the mapping is exact (tested; the
-duration rows' to IPOPT's dual tolerance, at the old solution).
+duration and lifting rows' to IPOPT's dual tolerance, at the old solution).
 IPOPT then starts from these duals with ``warm_start_init_point = yes``
 (:func:`jaxtraj.ocp.run_ipopt`).
 """
@@ -67,19 +70,20 @@ def _path_places(nlp_mesh: Mesh, break_times, node_rows, checks):
     return np.concatenate([t_nodes, checks.times(break_times)]), np.concatenate([row, checks.row]).astype(np.int64)
 
 
-def _duration_multipliers(nlp: NLP, z_hat: np.ndarray, constraint: np.ndarray) -> np.ndarray:
-    """``constraint`` with the duration rows' multipliers that make the Lagrangian stationary in
-    the (free) duration variables at ``z_hat``, given the other rows' multipliers."""
+def _own_column_multipliers(
+    nlp: NLP, z_hat: np.ndarray, constraint: np.ndarray, rows: np.ndarray, columns: np.ndarray
+) -> np.ndarray:
+    """``constraint`` with the multipliers of ``rows`` that make the Lagrangian stationary at
+    ``z_hat`` in their free variables ``columns`` (one each, with coefficient 1 in its own row
+    and in no other of ``rows``), given the other rows' multipliers: the duration ties in the
+    durations, the lifting rows in the lifted variables."""
     grad, values = nlp.gradient_and_jacobian(z_hat)
-    n_seg = nlp.mesh.n_segments
-    first_row = nlp.n_constraints - n_seg  # the duration rows come last, one per segment
-    other = nlp.jacobian_rows < first_row
+    other = ~np.isin(nlp.jacobian_rows, rows)
     stationarity = grad + np.bincount(
         nlp.jacobian_cols[other], values[other] * constraint[nlp.jacobian_rows[other]], minlength=nlp.n_variables
     )
-    columns = nlp.n_nodes * (nlp.problem.n_states + nlp.problem.n_controls) + np.arange(n_seg)
     out = constraint.copy()
-    out[first_row:] = -stationarity[columns] / nlp.z_scale[columns]  # d (h_k - s_k t_f) / d h_hat_k = scale
+    out[rows] = -stationarity[columns] / nlp.z_scale[columns]  # d row / d own scaled variable = its scale
     return out
 
 
@@ -92,7 +96,8 @@ def carry_multipliers(
         previous: an earlier solution of the same problem (any mesh, rows and check points).
         nlp: the NLP to warm-start.
         break_times: ``nlp``'s initial break times ``(S + 1,)`` (s).
-        z_hat: ``nlp``'s initial point (scaled), where the duration rows' multipliers are solved for.
+        z_hat: ``nlp``'s initial point (scaled), where the duration and lifting rows' multipliers
+            are solved for.
     """
     problem = nlp.problem
     old_problem = previous.problem
@@ -130,10 +135,17 @@ def carry_multipliers(
         src = np.flatnonzero(old_rows_r == r)
         nearest = np.abs(old_rows_t[src, None] - new_rows_t[None, dst]).argmin(axis=1)
         np.add.at(path, dst[nearest], old_path[src])
-    time_rows = np.zeros(nlp.n_constraints - nlp.n_defects - new_rows_t.size)
-    constraint = np.concatenate([defects, path, time_rows])
-    if nlp.tied_durations:
-        constraint = _duration_multipliers(nlp, z_hat, constraint)
+    constraint = np.concatenate([defects, path, np.zeros(nlp.n_constraints - nlp.n_defects - new_rows_t.size)])
+    rows, columns = [], []
+    if nlp.n_lift_rows:  # the lifting rows follow the check rows, one per lifted variable
+        rows.append(nlp.n_defects + new_rows_t.size + np.arange(nlp.n_lift_rows))
+        columns.append(nlp.n_nodes * nw + np.arange(nlp.n_lift_rows))
+    if nlp.tied_durations:  # the duration rows come last, one per segment
+        segments = nlp.mesh.n_segments
+        rows.append(nlp.n_constraints - segments + np.arange(segments))
+        columns.append(nlp.theta_start + np.arange(segments))
+    if rows:
+        constraint = _own_column_multipliers(nlp, z_hat, constraint, np.concatenate(rows), np.concatenate(columns))
 
     # bounds of the node variables: densities by node weight; boundary nodes copied
     o_node_w = np.bincount(o_node, o_w, minlength=old_mesh.n_nodes)

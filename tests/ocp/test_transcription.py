@@ -99,7 +99,11 @@ def reference_objective_and_constraints(nlp, z_hat):
     m = mesh.n_nodes
     z = z_hat * nlp.z_scale
     w = z[: m * nw].reshape(m, nw)
-    theta = z[m * nw :]
+    theta = z[nlp.theta_start :]
+    # the lifted variables: per distinct (segment, tau) in sorted order, the entries ``lifted``
+    lifted = nlp.arrays.lifted
+    places = sorted({(int(k), float(tau)) for k, tau in zip(nlp.checks.segment, nlp.checks.tau)})
+    y = z[m * nw : nlp.theta_start].reshape(len(places), lifted.size)
     shares = np.asarray(mesh.fractions) / np.sum(mesh.fractions)
     tied = not mesh.free_breaks and mesh.n_segments > 1  # durations as variables, tied to t_f by rows
     breaks = theta if mesh.free_breaks else np.cumsum(shares) * theta[-1]
@@ -112,11 +116,15 @@ def reference_objective_and_constraints(nlp, z_hat):
         defects.append(chebyshev.differentiation_matrix(n) @ x - durations[k] / 2 * f)
         objective = objective + durations[k] / 2 * chebyshev.clenshaw_curtis_weights(n) @ cost
     path = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(w[:, :nx], w[:, nx:], prob.params)
-    checks = []
+    checks, lifts = [], []
     for k, tau, r in zip(nlp.checks.segment, nlp.checks.tau, nlp.checks.row):
         n, off = mesh.points[k], mesh.offsets[k]
         wc = chebyshev.interpolation_matrix(n, [tau])[0] @ w[off : off + n]
+        wc = wc.at[lifted].set(y[places.index((int(k), float(tau)))])
         checks.append(prob.path_constraints(wc[:nx], wc[nx:], prob.params)[r])
+    for (k, tau), y_l in zip(places, y):
+        n, off = mesh.points[k], mesh.offsets[k]
+        lifts.append(y_l - (chebyshev.interpolation_matrix(n, [tau])[0] @ w[off : off + n])[lifted])
     free = mesh.free_breaks and mesh.n_segments > 1
     order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if free else []
     if tied:
@@ -126,6 +134,7 @@ def reference_objective_and_constraints(nlp, z_hat):
             jnp.concatenate(defects).ravel(),
             path[nlp.node_rows],
             jnp.array(checks).reshape(-1),
+            jnp.array(lifts).reshape(-1),
             jnp.array(order).reshape(-1),
         ]
     )
@@ -242,3 +251,44 @@ def test_t_f_meets_only_the_duration_ties_on_a_psem_mesh(problem, segments):
     np.testing.assert_allclose(g[ties], 0.0, atol=1e-15)
     assert np.array_equal(nlp.constraint_lower[ties], np.zeros(segments))
     assert np.array_equal(nlp.constraint_upper[ties], np.zeros(segments))
+
+
+def test_check_rows_read_only_their_location_s_lifted_variables(problem, rng):
+    """Lifted check locations: a check row meets only its row's pattern in its location's lifted
+    variables, a location's lifting rows hold its segment's nodes once (however many rows are
+    checked there), and at a packed point the lifting rows vanish and the check rows are the
+    path rows of the interpolant itself (the NLP before lifting)."""
+    mesh = MESHES["psem"]
+    n_path = problem.n_path
+    segment = np.array([0] * n_path + [1])
+    tau = np.array([0.3] * n_path + [-0.4])
+    row = np.concatenate([np.arange(n_path), [1]])
+    nlp = build_nlp(problem, mesh, time_scale=3.0, checks=CheckPoints(segment, tau, row))
+    nw = problem.n_states + problem.n_controls
+    lifted = nlp.arrays.lifted
+    assert set(lifted.tolist()) == set(nlp.patterns.path_cols.tolist())
+    y0, n_y = nlp.n_nodes * nw, lifted.size
+    first_check = nlp.n_defects + nlp.n_path_rows
+    rows, cols = nlp.jacobian_rows, nlp.jacobian_cols
+    location = np.array([0] * n_path + [1])
+    for c in range(len(row)):
+        mine = cols[rows == first_check + c]
+        pattern = nlp.patterns.path_cols[nlp.patterns.path_rows == row[c]]
+        assert np.array_equal(np.sort(mine), np.sort(y0 + location[c] * n_y + np.searchsorted(lifted, pattern)))
+    assert nlp.n_lift_rows == 2 * n_y
+    for r in range(nlp.n_lift_rows):
+        entries = cols[rows == first_check + len(row) + r]
+        k = segment[0] if r < n_y else segment[-1]
+        nodes = mesh.offsets[k] + np.arange(mesh.points[k])
+        assert np.array_equal(np.sort(entries), np.sort(np.concatenate([[y0 + r], nodes * nw + lifted[r % n_y]])))
+    states = rng.standard_normal((nlp.n_nodes, problem.n_states)) * problem.state_scale
+    controls = rng.standard_normal((nlp.n_nodes, problem.n_controls)) * problem.control_scale
+    z = nlp.pack(states, controls, mesh.break_fractions()[1:] * 4.0)
+    g = nlp.objective_and_constraints(z)[1]
+    checks = g[first_check : first_check + len(row)]
+    np.testing.assert_allclose(g[first_check + len(row) : first_check + len(row) + nlp.n_lift_rows], 0.0, atol=1e-12)
+    w = np.concatenate([states, controls], axis=1)
+    interp = nlp.checks.interpolation(mesh) @ w
+    expected = [problem.path_constraints(v[: problem.n_states], v[problem.n_states :], problem.params)[r]
+                for v, r in zip(interp, row)]  # fmt: skip
+    np.testing.assert_allclose(checks, expected, rtol=1e-12, atol=1e-12)

@@ -31,9 +31,14 @@ def test_same_mesh_and_rows_map_the_duals_exactly(planar_solution):
     lam, zl, zu = carry_multipliers(sol, nlp, sol.break_times, _at(sol, nlp))
     lam0, zl0, zu0 = sol.multipliers
     assert nlp.tied_durations  # two segments of fixed fractions: the last 2 rows tie their durations to t_f
-    np.testing.assert_allclose(lam[:-2], lam0[:-2], rtol=1e-12, atol=1e-14)
-    # the duration rows' multipliers are solved from dual feasibility: IPOPT's own, to its tolerance
-    np.testing.assert_allclose(lam[-2:], lam0[-2:], rtol=1e-6)
+    lifts = nlp.n_defects + nlp.n_path_rows + nlp.n_check_rows  # the lifting rows follow the check rows
+    assert nlp.n_lift_rows == 2 * 2  # two check locations, each lifting the planar position
+    np.testing.assert_allclose(lam[:lifts], lam0[:lifts], rtol=1e-12, atol=1e-14)
+    # the lifting and duration rows' multipliers are solved from dual feasibility: IPOPT's own,
+    # to its tolerance
+    solved = np.r_[lifts : lifts + nlp.n_lift_rows, nlp.n_constraints - 2 : nlp.n_constraints]
+    assert solved.size == nlp.n_constraints - lifts
+    np.testing.assert_allclose(lam[solved], lam0[solved], rtol=1e-6, atol=1e-9)
     assert np.abs(lam0[-2:]).min() > 1e-3  # not trivially zero
     n_nodes = nlp.n_nodes * (sol.problem.n_states + sol.problem.n_controls)
     np.testing.assert_allclose(zl[:n_nodes], zl0[:n_nodes], rtol=1e-12, atol=1e-14)
@@ -64,7 +69,8 @@ def test_finer_mesh_keeps_the_costate_and_the_contact_force(planar_solution):
     ref = jt.solve(sol.problem, finer, straight_guess())
     assert ref.success
     path = slice(nlp.n_defects, nlp.n_defects + nlp.n_path_rows)
-    old_path = sol.multipliers[0][sol.mesh.n_points * 4 : -sol.mesh.n_segments]  # less the duration rows
+    first = sol.mesh.n_points * 4  # after the defects: node rows, then check rows
+    old_path = sol.multipliers[0][first : first + int(sol.node_rows.sum()) + len(sol.checks)]
     assert lam[path].sum() == pytest.approx(old_path.sum(), rel=1e-12)
     assert lam[path].sum() == pytest.approx(ref.multipliers[0][path].sum(), rel=0.05)
     # the duration rows' multipliers, -H (the Hamiltonian, constant along the flight): the same in
