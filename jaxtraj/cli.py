@@ -192,7 +192,12 @@ def _parser() -> argparse.ArgumentParser:
         default=PLAN_TIME_LIMIT_S,
         help=f"wall-clock cap of the refinement (s, default {PLAN_TIME_LIMIT_S:g}; inf: none)",
     )
-    pl.add_argument("--clearance", action="store_true", help="plan the path keeping the keep-out radius")
+    pl.add_argument(
+        "--clearance",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="plan the path keeping the keep-out radius (default: in 3D worlds only)",
+    )
     _add_problem_options(pl)
     pl.add_argument(
         "--rule",

@@ -74,3 +74,19 @@ def test_stop_reasons_are_plain_strings_in_json_with_messages():
     assert jt.StopReason("max_points") is jt.StopReason.MAX_POINTS and f"{jt.StopReason.COLLISION}" == "collision"
     assert {r for r in jt.StopReason if r.success} == {jt.StopReason.TOLERANCE, jt.StopReason.CONVERGED}
     assert all(r.message for r in jt.StopReason)
+
+
+def test_importing_the_namespaces_and_the_cli_does_not_load_jax():
+    """The lazy namespaces keep ``import jaxtraj`` light: the CLI answers bad input before JAX
+    (about 2 s) loads, and the guess-level specs it checks come through ``jaxtraj.uav``."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, jaxtraj, jaxtraj.cli, jaxtraj.ocp, jaxtraj.uav, jaxtraj.worlds\n"
+        "jaxtraj.uav.GuessSpec.parse('orientation+control')\n"
+        "assert 'jax' not in sys.modules\n"
+        "jaxtraj.ocp.solve\n"
+        "assert 'jax' in sys.modules  # the check above can fail\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -4,8 +4,9 @@
 With ``clearance=True`` every node and every leg of a 2D path keeps the UAV centre at least
 ``world.keep_out_radius`` from every column centre, the constraint the optimiser imposes; grid
 paths without it hug obstacle corners (the stored Lazy Theta* paths pass 0.2 m from centres
-where 0.355–0.425 m is required). A 3D path with ``clearance=True`` runs through cells whose
-centres keep each obstacle box's required distance (:mod:`jaxtraj.worlds.boxes`).
+where 0.355–0.425 m is required). A 3D path with ``clearance=True`` runs through sub-cells (a
+third of a cell) whose centres keep each obstacle box's required distance
+(:mod:`jaxtraj.worlds.boxes`).
 
 Private modules: ``_grid`` (:class:`GridMap`), ``_search`` (the searches), ``_kernels`` (their
 numba kernels) and ``_plan`` (:func:`plan`).

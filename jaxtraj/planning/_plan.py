@@ -21,7 +21,8 @@ class GridPath:
 
     Attributes:
         world, algorithm, neighbourhood, clearance: how it was planned.
-        waypoints_cells: int ``(K, d)`` from start to goal cell.
+        waypoints_cells: ``(K, d)`` from start to goal cell (integers; a 3D clearance path's
+            are sub-cell centres, in thirds of a cell).
         waypoints_m: ``(K, 3)`` metres (2D worlds at the flight altitude), with the exact
             metric start and goal as first and last points.
         length_m: polyline length in metres (of ``waypoints_m``).
@@ -101,16 +102,42 @@ def path_clearance(world: World, waypoints_m: np.ndarray) -> float:
     return float(boxes.clearance(world.boxes, points)[0].min())
 
 
-def _inflated(world: World) -> np.ndarray:
-    """A 3D world's blocked cells plus every free cell whose centre is closer to an obstacle box than
-    the box requires (:func:`jaxtraj.worlds.boxes.clearance`), except the start and goal cells."""
-    blocked = world.blocked
-    free = np.argwhere(~blocked)
+#: sub-cells per cell side of the grid that a 3D clearance path is planned on (odd, so that the
+#: cell centres, where the endpoints lie, are sub-cell centres)
+CLEARANCE_SUBCELLS = 3
+#: the largest such refined grid (sub-cells); a larger world plans on its own cells
+MAX_REFINED_CELLS = 2**24
+
+
+def _subcells(world: World) -> int:
+    """Sub-cells per cell side for a 3D clearance path: :data:`CLEARANCE_SUBCELLS`, or 1 where the
+    refined grid would exceed :data:`MAX_REFINED_CELLS`."""
+    k = CLEARANCE_SUBCELLS
+    return k if np.prod(world.grid.shape) * k**3 <= MAX_REFINED_CELLS else 1
+
+
+def _inflated(world: World, k: int) -> np.ndarray:
+    """The blocked sub-cells of a 3D world refined ``k`` times per side: those of occupied cells,
+    and every sub-cell whose centre lies closer to an obstacle box than the box requires
+    (:mod:`jaxtraj.worlds.boxes`; the endpoints' own distance for the relaxed boxes beside them),
+    but the start's and the goal's. Each box marks only the sub-cells within its required
+    distance, so no all-pairs array is built."""
     assert world.boxes is not None
-    near = free[boxes.clearance(world.boxes, world.cells_to_metres(free))[0] < 0]
-    blocked[tuple(near.T)] = True
+    b, h = world.boxes, world.cell_size / k
+    blocked = world.blocked.repeat(k, 0).repeat(k, 1).repeat(k, 2)
+    first = world.cells_to_metres(np.zeros(3)) - (k - 1) / 2 * h  # centre of sub-cell (0, 0, 0)
+    shape = np.array(blocked.shape)
+    for centre, half, required in zip(b.centres, b.halves, b.required):
+        lo = np.clip(np.floor((centre - half - required - first) / h).astype(int), 0, shape)
+        hi = np.clip(np.ceil((centre + half + required - first) / h).astype(int) + 1, 0, shape)
+        if np.any(hi <= lo):
+            continue
+        axes = [first[d] + h * np.arange(lo[d], hi[d]) for d in range(3)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        near = boxes.exact_distance(grid, centre, half) < required * (1 - 1e-9)
+        blocked[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] |= near
     for cell in (world.start_cell, world.goal_cell):
-        blocked[tuple(cell)] = False
+        blocked[tuple(np.asarray(cell) * k + (k - 1) // 2)] = False
     return blocked
 
 
@@ -127,9 +154,12 @@ def plan(
         algorithm: ``"lazy-theta"`` (any-angle) or ``"astar"``.
         neighbourhood: 4 or 8 (2D), 6 or 26 (3D); 0 means 8 / 26.
         clearance: 2D, keep every leg ``world.keep_out_radius`` away from the column centres;
-            3D, plan through cells whose centres keep the boxes' required distance (the start
-            and goal cells aside); legs between them are checked on the grid, so the path's
-            clearance is close to, not exactly, that (``min_clearance_m`` measures it).
+            3D, plan on sub-cells (:data:`CLEARANCE_SUBCELLS` per cell side) whose centres keep
+            the boxes' required distance (the start and goal aside); legs between them are
+            checked on that grid, so the path's clearance is within a sub-cell's half-diagonal
+            of it (``min_clearance_m`` measures it). Sub-cells, because a gap of two cells
+            (0.2 m in forest and orchard) is wider than the UAV (0.143 m) but has no cell centre
+            at the UAV's radius from both sides: on whole cells orchard has no such path.
 
     Raises:
         PlanningError: unknown algorithm or neighbourhood, start/goal outside the grid or
@@ -139,8 +169,9 @@ def plan(
         raise PlanningError(f"unknown algorithm {algorithm!r}; use one of {sorted(ALGORITHMS)}")
     t0 = time.perf_counter()
     keep_out = None
+    k = _subcells(world) if clearance and world.boxes is not None else 1
     if clearance and world.boxes is not None:
-        grid = GridMap(_inflated(world), neighbourhood)
+        grid = GridMap(_inflated(world, k), neighbourhood)
     else:
         grid = GridMap(world.blocked, neighbourhood)
     if clearance and world.boxes is None:
@@ -151,13 +182,23 @@ def plan(
                     f"{label} cell {cell.tolist()} lies within the keep-out radius {world.keep_out_radius:.3f} m of an "
                     "obstacle: no clearance-keeping path exists; plan without clearance"
                 )
+    offset = (k - 1) // 2  # a cell's centre sub-cell
     try:
-        result: SearchResult = ALGORITHMS[algorithm](grid, world.start_cell, world.goal_cell, keep_out)
+        result: SearchResult = ALGORITHMS[algorithm](
+            grid, world.start_cell * k + offset, world.goal_cell * k + offset, keep_out
+        )
     except PlanningError as exc:
+        message = str(exc)
+        if k > 1:
+            message = (
+                f"no path from {world.start_cell.tolist()} to {world.goal_cell.tolist()} keeps the boxes' required "
+                f"distance (planned on sub-cells of 1/{k} cell)"
+            )
         if clearance:
-            raise PlanningError(f"{exc}; plan without clearance") from None
+            raise PlanningError(f"{message}; plan without clearance") from None
         raise
-    waypoints_m = world.with_altitude(world.cells_to_metres(result.cells))
+    cells = (result.cells - offset) / k if k > 1 else result.cells
+    waypoints_m = world.with_altitude(world.cells_to_metres(cells))
     waypoints_m[0], waypoints_m[-1] = world.start, world.goal
     min_clearance = path_clearance(world, waypoints_m)
     return GridPath(
@@ -165,7 +206,7 @@ def plan(
         algorithm=algorithm,
         neighbourhood=grid.neighbourhood,
         clearance=clearance,
-        waypoints_cells=result.cells,
+        waypoints_cells=cells,
         waypoints_m=waypoints_m,
         length_m=float(np.linalg.norm(np.diff(waypoints_m, axis=0), axis=1).sum()),
         expansions=result.expansions,

@@ -249,7 +249,7 @@ def plan_trajectory(
     constraints: bool = True,
     settings: RefinementSettings = RefinementSettings(),
     points: int | None = None,
-    clearance_path: bool = False,
+    clearance_path: bool | None = None,
     model: Crazyflie = CRAZYFLIE,
     options: Mapping[str, Any] | None = None,
     progress: Callable[[int, IterationRecord], None] | None = None,
@@ -270,7 +270,11 @@ def plan_trajectory(
         constraints: clip the guess into the bounds and boundary values (see :func:`make_guess`).
         settings: refinement tolerances and limits.
         points: points per initial segment (default ``settings.min_points``, 15).
-        clearance_path: plan the path keeping the keep-out radius (see :func:`jaxtraj.planning.plan`).
+        clearance_path: plan the path keeping the keep-out radius (see :func:`jaxtraj.planning.plan`);
+            ``None`` (default): in 3D worlds only. The 2D default reproduces the paper's guesses
+            (its grid paths hug the columns); in 3D the plain path cuts through the trees, and
+            the optimiser may not recover (orchard: no plan ended ok from it within 60 s, two of
+            four do from the clearance path; ``bench/results/worlds_3d.md``).
         model: quadrotor parameters.
         options: IPOPT options.
         progress: called after each refinement iteration.
@@ -303,7 +307,7 @@ def plan_trajectory(
         retry=retry,
     )
     t_path = time.perf_counter()
-    path = plan(world, "lazy-theta", clearance=clearance_path)
+    path = plan(world, "lazy-theta", clearance=world.boxes is not None if clearance_path is None else clearance_path)
     path_s = time.perf_counter() - t_path
     mesh = initial_mesh(path, init, n_points, model)
     guess_s, history, retries = 0.0, [], []

@@ -13,7 +13,8 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 
 from jaxtraj.cli import main
 from jaxtraj.planning import GridMap, PlanningError, astar, lazy_theta_star, plan, segment_clearance
-from jaxtraj.worlds import available_worlds, load_world
+from jaxtraj.planning._plan import CLEARANCE_SUBCELLS, _inflated
+from jaxtraj.worlds import available_worlds, boxes, data_dir, load_world, world_from_dict
 
 WORLDS = available_worlds()
 
@@ -155,12 +156,46 @@ def test_stored_paths_do_not_keep_clearance():
     assert plan(world).min_clearance_m < 0 <= plan(world, clearance=True).min_clearance_m
 
 
-def test_clearance_paths_in_3d_keep_away_from_the_boxes_or_say_why_not():
-    forest = load_world("forest")
-    assert plan(forest).min_clearance_m < -0.05 < -1e-9 < plan(forest, clearance=True).min_clearance_m + 1e-9
-    # orchard's gaps are narrower than the UAV: no grid path of such cells joins its endpoints
-    with pytest.raises(PlanningError, match="not connected.*plan without clearance"):
-        plan(load_world("orchard"), clearance=True)
+@pytest.mark.parametrize("name", ["forest", "orchard", "random_spheres"])
+def test_clearance_paths_in_3d_keep_away_from_the_boxes(name):
+    """Planned on thirds of a cell, a 3D clearance path keeps the boxes' required distance to
+    within a sub-cell's half-diagonal, where the plain path cuts the trees (orchard's two-cell
+    gaps, wider than the UAV, have no whole cell at its radius from both sides)."""
+    world = load_world(name)
+    clear, plain = plan(world, clearance=True), plan(world)
+    assert clear.min_clearance_m >= -np.sqrt(3) / 2 * world.cell_size / CLEARANCE_SUBCELLS
+    assert plain.min_clearance_m < clear.min_clearance_m
+    np.testing.assert_allclose(clear.waypoints_m[[0, -1]], [world.start, world.goal])
+    np.testing.assert_allclose(world.cells_to_metres(clear.waypoints_cells), clear.waypoints_m, atol=1e-12)
+    if name != "random_spheres":  # its cells are 5.6 UAV radii wide: the plain path keeps clear
+        assert plain.min_clearance_m < -0.05
+
+
+@pytest.mark.parametrize("name", ["forest", "orchard"])
+def test_3d_sub_cells_are_blocked_exactly_where_a_box_is_too_close(name):
+    """Each box marks the sub-cells within its reach; the result is the definition applied to
+    every sub-cell centre (the boxes' exact clearance, the endpoints' sub-cells free)."""
+    world = load_world(name)
+    k = CLEARANCE_SUBCELLS
+    blocked = _inflated(world, k)
+    index = np.argwhere(np.ones(blocked.shape, dtype=bool))
+    centres = world.cells_to_metres((index - (k - 1) / 2) / k)
+    expected = (boxes.clearance(world.boxes, centres)[0] < -1e-9).reshape(blocked.shape)
+    expected |= world.blocked.repeat(k, 0).repeat(k, 1).repeat(k, 2)
+    for cell in (world.start_cell, world.goal_cell):
+        expected[tuple(cell * k + (k - 1) // 2)] = False
+    assert np.array_equal(blocked, expected)
+    assert 0.1 < blocked.mean() < 0.9
+
+
+def test_a_3d_world_without_a_clearance_path_says_so():
+    data = json.loads((data_dir() / "forest.json").read_text())
+    grid = np.array(data["grid"])
+    grid[5] = 1  # a wall across the whole flight box
+    data["grid"] = grid.tolist()
+    data["obstacles"] = np.argwhere(grid == 1).tolist()
+    with pytest.raises(PlanningError, match=r"keeps the boxes' required distance \(planned on sub-cells of 1/3 cell\)"):
+        plan(world_from_dict(data), clearance=True)
 
 
 # ---- randomised grids -------------------------------------------------------------------------
