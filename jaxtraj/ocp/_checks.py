@@ -6,9 +6,10 @@ corner of an obstacle between two nodes). Three pieces close that gap:
 
 * :class:`CheckPoints` are extra NLP rows ``h_r(w(tau_c))`` at points ``tau_c`` *between* the
   nodes of a segment, on its interpolant ``w(tau) = sum_j l_j(tau) w_j``. The interpolation
-  weights ``l_j`` are constants of the mesh, so each row is a smooth function of the segment's
-  node variables with exact, sparse derivatives from the same per-node kernels (no new compiled
-  code): Jacobian ``l_j dh_r/dw``, Hessian ``l_j l_k d^2 h_r / dw^2``.
+  weights ``l_j`` are constants of the mesh; the NLP holds the interpolant's value at each
+  check location as lifted variables tied to the nodes by linear rows
+  (:mod:`jaxtraj.ocp._transcription`), so each row has exact, sparse derivatives from the same
+  per-node kernels (no new compiled code) in those variables only.
 * A **row mask** ``(M, n_path)`` says which path rows the NLP imposes at which node, so rows far
   from their bound (an obstacle far from the trajectory) need not be in the NLP at all
   (:func:`near_rows`).
