@@ -220,36 +220,44 @@ class NLP:
 
     def _split(self, z_hat: np.ndarray):
         """Node variables ``(M, n_w)``, time variables ``theta``, break times ``T_1..T_S`` ``(S,)``,
-        half durations per point ``(P,)`` and the variables at the check locations ``(L, n_w)``:
-        the interpolants', with the lifted entries the lifted variables."""
+        half durations per point ``(P,)`` and the lifted variables ``(L, n_y)``."""
         a = self.arrays
         nw = self.problem.n_states + self.problem.n_controls
         z = np.asarray(z_hat, dtype=float) * self.z_scale
         w = z[: self.n_nodes * nw].reshape(self.n_nodes, nw)
         theta = z[self.theta_start :]
         durations = a.duration_map @ theta
+        y = z[self.n_nodes * nw : self.theta_start].reshape(a.check_interp.shape[0], a.lifted.size)
+        return w, theta, a.break_map @ theta, 0.5 * durations[a.point_segment], y
+
+    def _located(self, w: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The variables at the check locations ``(L, n_w)`` (the interpolants', with the lifted
+        entries the lifted variables ``y``) and the lifting rows' values ``(L, n_y)``."""
+        a = self.arrays
         located = a.check_interp @ w
-        located[:, a.lifted] = z[self.n_nodes * nw : self.theta_start].reshape(len(located), a.lifted.size)
-        return w, theta, a.break_map @ theta, 0.5 * durations[a.point_segment], located
+        lifting = y - located[:, a.lifted]
+        located[:, a.lifted] = y
+        return located, lifting
 
     # -- evaluation (scaled variables), NumPy in, NumPy out -------------------------------
     def objective_and_constraints(self, z_hat: np.ndarray) -> tuple[float, np.ndarray]:
         a = self.arrays
-        w, theta, breaks, half_h, located = self._split(z_hat)
+        w, theta, breaks, half_h, y = self._split(z_hat)
         f, cost, path = node_values(self.model, w, self.problem.params)
         node = a.point_node
         defects = a.diff @ w[:, : self.problem.n_states] - half_h[:, None] * f[node]
         objective = float(np.dot(half_h * a.quad_weight, cost[node])) + self.problem.time_weight * breaks[-1]
         rows = [defects.ravel(), path[self.node_rows]]
         if self.n_check_rows:
+            located, lifting = self._located(w, y)
             check_path = node_values(self.model, located, self.problem.params)[2]
             rows.append(check_path[a.check_location, self.checks.row])
-            rows.append((located[:, a.lifted] - (a.check_interp @ w)[:, a.lifted]).ravel())
+            rows.append(lifting.ravel())
         return objective, np.concatenate(rows + [a.time_rows @ theta])
 
     def gradient_and_jacobian(self, z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, pat = self.arrays, self.patterns
-        w, _, _, half_h, located = self._split(z_hat)
+        w, _, _, half_h, y = self._split(z_hat)
         f, jf, cost, grad_cost, jh = node_first(self.model, w, self.problem.params)
         seg, node, qw = a.point_segment, a.point_node, a.quad_weight
         grad_w = (a.collect @ (half_h * qw))[:, None] * grad_cost
@@ -264,26 +272,26 @@ class NLP:
                 dyn.ravel(),
                 (-0.5 * a.time_entry_coef[:, None] * f_points[a.time_entry_point]).ravel(),
                 jh[a.path_entry_node, a.path_entry_row, a.path_entry_col],
-                self._check_jacobian(located),
+                self._check_jacobian(w, y),
                 a.lift_values,
                 a.time_rows_values,
             ]
         )
         return grad, values * a.jac_scale
 
-    def _check_jacobian(self, located: np.ndarray) -> np.ndarray:
+    def _check_jacobian(self, w: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Jacobian values of the check rows in their lifted variables, ``dh_r/dy`` per entry."""
         a = self.arrays
         if not self.n_check_rows:
             return np.zeros(0)
-        jh = node_first(self.model, located, self.problem.params)[4]
+        jh = node_first(self.model, self._located(w, y)[0], self.problem.params)[4]
         entry = a.check_entry
         return jh[a.check_location[entry], self.checks.row[entry], a.check_entry_col]
 
     def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
         a, pat = self.arrays, self.patterns
         nx = self.problem.n_states
-        w, _, _, half_h, located = self._split(z_hat)
+        w, _, _, half_h, y = self._split(z_hat)
         lam = np.asarray(multipliers)[: self.n_defects].reshape(-1, nx)
         mu = np.zeros(self.node_rows.shape)
         mu[self.node_rows] = np.asarray(multipliers)[self.n_defects : self.n_defects + self.n_path_rows]
@@ -304,6 +312,7 @@ class NLP:
             n_places = a.check_interp.shape[0]
             weights = np.zeros((n_places, self.problem.n_path))
             np.add.at(weights, (a.check_location, self.checks.row), nu)
+            located = self._located(w, y)[0]
             check_hess = node_second(
                 self.model, located, np.zeros(n_places), np.zeros((n_places, nx)), weights, self.problem.params
             )[0]

@@ -168,9 +168,9 @@ def plan(
     if algorithm not in ALGORITHMS:
         raise PlanningError(f"unknown algorithm {algorithm!r}; use one of {sorted(ALGORITHMS)}")
     t0 = time.perf_counter()
-    keep_out = None
-    k = _subcells(world) if clearance and world.boxes is not None else 1
+    keep_out, k = None, 1  # k: sub-cells per cell side of the grid searched
     if clearance and world.boxes is not None:
+        k = _subcells(world)
         grid = GridMap(_inflated(world, k), neighbourhood)
     else:
         grid = GridMap(world.blocked, neighbourhood)
