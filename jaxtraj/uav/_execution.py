@@ -25,6 +25,10 @@ content (shipped or generated, :mod:`jaxtraj.worlds._generate`) and runs every c
   compiles the kernels once per problem shape and keeps them for its later runs, and loads
   and fills the persistent compilation cache (``cache_dir``, default
   :func:`jaxtraj.ocp.default_cache_dir`; ``False``: none) that all local workers share.
+* **Worker overhead.** Dask's statistical profiler and its 20 ms housekeeping ticks take the
+  GIL from the run on every tick; the ``LocalCluster`` turns the first off and slows the
+  second (:data:`WORKER_CONFIG`). Workers of a running scheduler keep their own
+  configuration: set the same keys there (README, "Studies on a Dask cluster").
 * **Without Dask** (``pip install -e '.[scale]'`` adds it), ``scheduler="serial"`` runs in this
   process, with the same rows.
 """
@@ -57,6 +61,17 @@ TIMING_COLUMNS = ("total_s", "compile_s", "solve_s")
 POLL_S = 0.5
 #: environment of local Dask workers: one BLAS / OpenMP thread each
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Dask configuration of local workers: no statistical profiler (it samples every thread's
+#: stack every 10 ms under the GIL, which our Python-driven IPOPT loop pays for), and the event
+#: loop's housekeeping ticks at 1 s rather than 20 ms. Measured together on 12 runs on 2
+#: workers: 158-159 s of machine CPU time against 171-190 s with Dask's defaults (the same
+#: runs take 141 s serially). Dotted keys: the nanny merges this dictionary shallowly into
+#: the whole configuration before the worker sets it
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 
 
 def run_id(config: Config) -> str:
@@ -184,14 +199,20 @@ def _run_serial(tasks: Sequence[StudyTask], emit: Callable[[dict], None]) -> Non
         emit(run_task(task))
 
 
-def _run_dask(tasks: Sequence[StudyTask], emit: Callable[[dict], None], scheduler: str, workers: int | None) -> None:
-    from distributed import Client, LocalCluster, wait
+def _local_cluster(workers: int | None = None):
+    """A Dask ``LocalCluster`` of ``workers`` (default: one per core) single-threaded worker
+    processes, with :data:`WORKER_ENV` and :data:`WORKER_CONFIG` and no dashboard."""
+    from distributed import LocalCluster
 
-    cluster = None
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None,  # pyright: ignore[reportArgumentType]  (None: no dashboard)
-                               env=WORKER_ENV)  # fmt: skip
+    return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                        dashboard_address=None,  # pyright: ignore[reportArgumentType]  (None: no dashboard)
+                        env=WORKER_ENV, config=WORKER_CONFIG)  # fmt: skip
+
+
+def _run_dask(tasks: Sequence[StudyTask], emit: Callable[[dict], None], scheduler: str, workers: int | None) -> None:
+    from distributed import Client, wait
+
+    cluster = _local_cluster(workers) if scheduler == "local" else None
     client = Client(cluster if cluster is not None else scheduler)
     try:
         # longest first, as far as is known beforehand: a PSM run costs about twice a PSEM run

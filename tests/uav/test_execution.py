@@ -54,6 +54,28 @@ def test_local_cluster_of_two_gives_the_serial_rows(serial_study, tmp_path):
     assert all(r["status"] == "ok" for r in serial)  # a real comparison: converged plans, not four errors
 
 
+def _worker_settings():
+    import os
+
+    import dask
+
+    keys = ("distributed.worker.profile.enabled", "distributed.admin.tick.interval")
+    return {k: dask.config.get(k) for k in keys}, os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def test_local_workers_run_without_the_profiler():
+    """The LocalCluster's worker processes see :data:`WORKER_CONFIG` (no statistical profiler,
+    slow housekeeping ticks) and one BLAS thread. A nested configuration dictionary would not
+    reach them: the nanny merges it shallowly over the whole configuration."""
+    distributed = pytest.importorskip("distributed")
+    with execution._local_cluster(1) as cluster, distributed.Client(cluster) as client:
+        ((config, blas_threads),) = client.run(_worker_settings).values()
+        periodic = client.run(lambda dask_worker: sorted(dask_worker.periodic_callbacks))
+    assert config == {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
+    assert blas_threads == "1"
+    assert not any("profile" in name for names in periodic.values() for name in names)
+
+
 def _write_csv(rows, path):
     from jaxtraj.uav import write_csv
 
