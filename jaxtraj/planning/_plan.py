@@ -116,6 +116,12 @@ def _subcells(world: World) -> int:
     return k if np.prod(world.grid.shape) * k**3 <= MAX_REFINED_CELLS else 1
 
 
+def _centre_subcell(cell: np.ndarray, k: int) -> np.ndarray:
+    """The sub-cell at the centre of grid cell ``cell`` ``(d,)``, on the grid refined ``k`` times
+    per side (``k`` odd)."""
+    return np.asarray(cell) * k + (k - 1) // 2
+
+
 def _inflated(world: World, k: int) -> np.ndarray:
     """The blocked sub-cells of a 3D world refined ``k`` times per side: those of occupied cells,
     and every sub-cell whose centre lies closer to an obstacle box than the box requires
@@ -137,7 +143,7 @@ def _inflated(world: World, k: int) -> np.ndarray:
         near = boxes.exact_distance(grid, centre, half) < required * (1 - 1e-9)
         blocked[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] |= near
     for cell in (world.start_cell, world.goal_cell):
-        blocked[tuple(np.asarray(cell) * k + (k - 1) // 2)] = False
+        blocked[tuple(_centre_subcell(cell, k))] = False
     return blocked
 
 
@@ -182,10 +188,9 @@ def plan(
                     f"{label} cell {cell.tolist()} lies within the keep-out radius {world.keep_out_radius:.3f} m of an "
                     "obstacle: no clearance-keeping path exists; plan without clearance"
                 )
-    offset = (k - 1) // 2  # a cell's centre sub-cell
     try:
         result: SearchResult = ALGORITHMS[algorithm](
-            grid, world.start_cell * k + offset, world.goal_cell * k + offset, keep_out
+            grid, _centre_subcell(world.start_cell, k), _centre_subcell(world.goal_cell, k), keep_out
         )
     except PlanningError as exc:
         message = str(exc)
@@ -197,7 +202,7 @@ def plan(
         if clearance:
             raise PlanningError(f"{message}; plan without clearance") from None
         raise
-    cells = (result.cells - offset) / k if k > 1 else result.cells
+    cells = (result.cells - (k - 1) // 2) / k if k > 1 else result.cells
     waypoints_m = world.with_altitude(world.cells_to_metres(cells))
     waypoints_m[0], waypoints_m[-1] = world.start, world.goal
     min_clearance = path_clearance(world, waypoints_m)
