@@ -49,20 +49,6 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-#: one plain process running the given world's runs serially (the calibration, without Dask)
-SUBSET = """
-import sys
-from jaxtraj.ocp import RefinementSettings
-from jaxtraj.uav import Config, run_study
-from jaxtraj.worlds import parse_seeds, suite_worlds
-suite, seed, budget, out = sys.argv[1:]
-worlds = suite_worlds(suite, parse_seeds(seed))
-configs = [Config(world=w, init="single", level=lv, constraints=True, method=m)
-           for w in worlds for lv in {levels!r} for m in {methods!r}]
-run_study(configs, worlds, out=out, settings=RefinementSettings(ipopt_budget=int(budget)), scheduler="serial")
-"""
-
-
 def cpu_times() -> list[int]:
     """The machine's CPU time so far, in clock ticks: user, nice, system, idle, ..., steal."""
     return [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
@@ -80,14 +66,17 @@ class Phase:
         self.steal = (cpu_times()[7] - self.ticks[7]) / os.sysconf("SC_CLK_TCK")
 
 
-def calibrate(suite: str, seed: int, budget: int, scratch: Path, copies: int) -> Phase:
-    """``copies`` plain processes at once, each running world ``seed``'s runs serially."""
-    code = SUBSET.format(levels=LEVELS, methods=METHODS)
+def calibrate(args: argparse.Namespace, seed: int, scratch: Path, copies: int) -> Phase:
+    """``copies`` plain processes of this script at once (no Dask), each running world
+    ``seed``'s runs serially (``--serial-into``)."""
+    argv = [sys.executable, __file__, "--suite", args.suite, "--seeds", f"{seed}:{seed + 1}",
+            "--ipopt-budget", str(args.ipopt_budget), "--time-limit", str(args.time_limit)]  # fmt: skip
     with Phase() as phase:
-        procs = [subprocess.Popen([sys.executable, "-c", code, suite, str(seed), str(budget),
-                                   str(scratch / f"calibrate{copies}_{i}")]) for i in range(copies)]  # fmt: skip
-        if any(p.wait() for p in procs):
-            raise SystemExit("a calibration process failed")
+        procs = [subprocess.Popen([*argv, "--serial-into", str(scratch / f"calibrate{copies}_{i}")])
+                 for i in range(copies)]  # fmt: skip
+        codes = [p.wait() for p in procs]
+    if any(codes):
+        raise SystemExit("a calibration process failed")
     return phase
 
 
@@ -104,17 +93,21 @@ def main() -> None:
     parser.add_argument("--ipopt-budget", type=int, default=400)
     parser.add_argument("--time-limit", type=float, default=float("inf"))
     parser.add_argument("--out", type=Path, default=Path("bench/results/study_scaling.md"))
+    parser.add_argument("--serial-into", type=Path, help=argparse.SUPPRESS)  # a calibration process
     args = parser.parse_args()
     worlds = suite_worlds(args.suite, parse_seeds(args.seeds))
     configs = [Config(world=w, init="single", level=lv, constraints=True, method=m)
                for w in worlds for lv in LEVELS for m in METHODS]  # fmt: skip
     settings = RefinementSettings(time_limit_s=args.time_limit, ipopt_budget=args.ipopt_budget)
+    if args.serial_into is not None:
+        run_study(configs, worlds, out=args.serial_into, settings=settings, scheduler="serial")
+        return
     scratch = Path(tempfile.mkdtemp(prefix="bench_study_"))
     first_seed = parse_seeds(args.seeds)[0]
     phases: dict[str, list[Phase]] = {"serial": [], "local": []}
     rows: dict[str, list[list[dict]]] = {"serial": [], "local": []}
     try:
-        one, two = (calibrate(args.suite, first_seed, args.ipopt_budget, scratch, n) for n in (1, args.workers))
+        one, two = (calibrate(args, first_seed, scratch, n) for n in (1, args.workers))
         print(f"calibration: one process {one.wall:.1f} s, {args.workers} at once {two.wall:.1f} s", flush=True)
         for repeat in range(args.repeats):
             # alternate the order, so that a drift of the machine's speed favours neither
