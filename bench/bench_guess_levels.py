@@ -4,15 +4,19 @@ Every cell — guess level (simple, position, velocity, orientation, angular rat
 + control) x constraints (clipped guess or raw) x init (single / multi segment) x method (PSM /
 PSEM; multi pairs with PSEM only) on ``simple2`` and ``random_columns`` — runs the full
 pipeline (Lazy Theta* path, guess, mesh refinement to eps_a,max <= 1e-2, at most 10 iterations)
-with a wall-clock cap per run. A capped run is reported with status ``time_limit``, a run that
-raised with ``error: ...``; none is dropped. All runs share one process (the first run of
+with a budget of IPOPT iterations per run (``--ipopt-budget``, summed over the run's solves) and a
+wall-clock cap behind it. The budget ends a run at the same iterate on every machine, so the
+statuses and the IPOPT iterations summed over the grid do not depend on the machine's speed, as
+they did with the clock alone. A run that spent its budget is reported with status
+``ipopt_budget``, one the clock stopped with ``time_limit``, a run that raised with
+``error: ...``; none is dropped. All runs share one process (the first run of
 each world pays its JIT compilation: see ``compile_s``).
 
 Writes one Markdown table per world and init, with the paper's values for the same
 configuration from ``bench/paper_tables.csv``, to ``<out>/guess_levels[_quick].md`` and all
 rows to ``<out>/guess_levels[_quick].csv``; prints the Markdown.
 
-    python bench/bench_guess_levels.py [--quick] [--time-limit 60] [--out bench/results]
+    python bench/bench_guess_levels.py [--quick] [--ipopt-budget 600] [--time-limit 120] [--out bench/results]
 """
 
 from __future__ import annotations
@@ -61,13 +65,14 @@ def with_paper(row: dict, paper: list[dict]) -> dict:
     return out
 
 
-def report(rows: list[dict], title: str, time_limit: float) -> str:
+def report(rows: list[dict], title: str, budget: int, time_limit: float) -> str:
     paper = paper_rows()
     lines = [
         f"# {title}",
         "",
         f"{datetime.date.today()}, {platform.machine()} ({os.cpu_count()} cores), Python {platform.python_version()}; "
-        f"eps_a,max <= 1e-2, <= 10 iterations, {time_limit:g} s cap per run; one process. "
+        f"eps_a,max <= 1e-2, <= 10 iterations, at most {budget} IPOPT iterations and {time_limit:g} s per run; "
+        f"one process; {sum(int(r['ipopt_iterations']) for r in rows)} IPOPT iterations in all. "
         "Paper columns: the paper's Tables III–VI (MetaCentrum grid). See bench/results/README.md for what is "
         "and is not like for like.",
     ]
@@ -81,13 +86,15 @@ def report(rows: list[dict], title: str, time_limit: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a representative subset (under a minute)")
-    parser.add_argument("--time-limit", type=float, default=None, help="cap per run in s (default 60, quick 20)")
+    parser.add_argument("--ipopt-budget", type=int, default=600, help="IPOPT iterations per run (default 600)")
+    parser.add_argument("--time-limit", type=float, default=None,
+                        help="wall-clock cap per run in s, behind the budget (default 120, quick 20)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=HERE / "results")
     parser.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
     args = parser.parse_args(argv)
     if not args.no_cache:
         enable_compilation_cache()
-    time_limit = args.time_limit or (20.0 if args.quick else 60.0)
+    time_limit = args.time_limit or (20.0 if args.quick else 120.0)
     configs = QUICK if args.quick else paper_grid()
 
     def progress(row):
@@ -95,11 +102,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{row['status']:14s} J={row['criterion']:.4g} eps={row['abs_error']:.2e} {row['total_s']:.1f}s",
               file=sys.stderr, flush=True)  # fmt: skip
 
-    rows, _ = run_grid(configs, RefinementSettings(time_limit_s=time_limit), progress)
+    rows, _ = run_grid(configs, RefinementSettings(time_limit_s=time_limit, ipopt_budget=args.ipopt_budget), progress)
     stem = "guess_levels_quick" if args.quick else "guess_levels"
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, args.out / f"{stem}.csv", COLUMNS)
-    text = report(rows, "Guess levels: " + ("quick subset" if args.quick else "the paper's grid"), time_limit)
+    title = "Guess levels: " + ("quick subset" if args.quick else "the paper's grid")
+    text = report(rows, title, args.ipopt_budget, time_limit)
     (args.out / f"{stem}.md").write_text(text)
     print(text)
     print(f"wrote {args.out / (stem + '.md')} and {args.out / (stem + '.csv')}")

@@ -100,6 +100,6 @@ def test_benchmark_quick_subset(tmp_path):
     assert bench.main(["--quick", "--out", str(tmp_path), "--no-cache"]) == 0
     rows = list(csv.DictReader((tmp_path / "guess_levels_quick.csv").open()))
     assert [(r["level"], r["method"]) for r in rows] == [(c.level, c.method.upper()) for c in bench.QUICK]
-    assert all(r["status"] in ("ok", "time_limit", "max_iterations") for r in rows)
+    assert all(r["status"] in ("ok", "ipopt_budget", "time_limit", "max_iterations") for r in rows)
     text = (tmp_path / "guess_levels_quick.md").read_text()
     assert "## random_columns, single-segment initialisation" in text and "paper_criterion" in text
