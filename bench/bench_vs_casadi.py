@@ -16,8 +16,13 @@ solution to tell two local optima of the same NLP from a transcription mismatch.
 one-off JIT compilation is excluded from its solve time (it is paid once per problem, see
 ``bench_nlp.py``) and shown separately. Median of ``--repeats`` solves.
 
+With ``--perturb K`` each case is also solved by both from ``K`` nearby starts, the scaled start
+point times ``1 + 1e-6 n`` (``n`` standard normal, seeded per start and shared by both), clipped
+into the bounds: a count of converged solves over the ``K + 1`` starts says how often each
+converges near that start, where the outcome from one start can turn on a rounding difference.
+
     pip install -e '.[bench]'      # CasADi is an optional extra, never a runtime dependency
-    python bench/bench_vs_casadi.py [--repeats 3] [--time-limit 60]
+    python bench/bench_vs_casadi.py [--repeats 3] [--time-limit 60] [--guess simple --perturb 4]
 """
 
 from __future__ import annotations
@@ -125,6 +130,24 @@ def cross_check(nlp, solver, ours, theirs, bounds) -> str:
     )
 
 
+#: relative size of the ``--perturb`` starts' perturbation of the scaled start point
+PERTURBATION = 1e-6
+
+
+def perturbed_starts(nlp, z0: np.ndarray, count: int) -> list[np.ndarray]:
+    """``z0`` and ``count`` starts ``z0 (1 + PERTURBATION n)`` (seeds 1..count), clipped into the bounds."""
+    starts = [z0]
+    for seed in range(1, count + 1):
+        noise = np.random.default_rng(seed).standard_normal(z0.shape)
+        starts.append(np.clip(z0 * (1.0 + PERTURBATION * noise), nlp.lower, nlp.upper))
+    return starts
+
+
+def casadi_converges(solver, z0: np.ndarray, bounds: dict) -> bool:
+    solver(x0=z0, **bounds)
+    return bool(solver.stats()["success"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -133,12 +156,14 @@ def main() -> None:
     parser.add_argument("--guess", choices=("position", "simple", "paper-simple"), default="position",
                         help="start point: the position guess (default), the simple guess, or the paper's simple "
                              "guess (t_f = 90 s); the simple guesses solve SIMPLE_CASES")  # fmt: skip
+    parser.add_argument("--perturb", type=int, default=0, metavar="K",
+                        help="also solve each case from K nearby starts and count the converged solves")  # fmt: skip
     args = parser.parse_args()
     options = {**DEFAULT_OPTIONS, "max_wall_time": args.time_limit}
     print("| world | mesh | nodes | jaxtraj status | iter | J | solve [s] | CasADi status | iter | J | solve [s] "
           "| CasADi/jaxtraj | rel. diff J | CasADi set-up [s] | jaxtraj compile [s] |")  # fmt: skip
     print("|" + "---|" * 15)
-    notes = []
+    notes, counts = [], []
     for world_name in args.worlds:
         world = jt.load_world(world_name)
         problem = jt.uav_problem(world)
@@ -179,8 +204,24 @@ def main() -> None:
             )
             if abs(their_j - sol.objective) > 1e-8 * abs(their_j) and sol.success and stats["success"]:
                 notes.append(f"{world_name} {label}: " + cross_check(nlp, solver, sol, theirs_out, bounds))
+            if args.perturb:
+                starts = perturbed_starts(nlp, z0, args.perturb)
+                ours_ok = sum(run_ipopt(nlp, z, options).success for z in starts)
+                theirs_ok = sum(casadi_converges(solver, z, bounds) for z in starts)
+                counts.append((world_name, label, ours_ok, theirs_ok, len(starts)))
     for note in notes:
         print(f"- {note}")
+    if counts:
+        print(f"\nConverged from the start and {args.perturb} perturbed starts (relative {PERTURBATION:g}):\n")
+        print("| world | mesh | jaxtraj | CasADi |\n|---|---|---|---|")
+        for world_name, label, ours_ok, theirs_ok, n in counts:
+            print(f"| {world_name} | {label} | {ours_ok}/{n} | {theirs_ok}/{n} |")
+        for world_name in dict.fromkeys(c[0] for c in counts):
+            mine = [c for c in counts if c[0] == world_name]
+            print(f"- {world_name}: jaxtraj {sum(c[2] for c in mine)}, CasADi {sum(c[3] for c in mine)} "
+                  f"of {sum(c[4] for c in mine)}")  # fmt: skip
+        print(f"- all: jaxtraj {sum(c[2] for c in counts)}, CasADi {sum(c[3] for c in counts)} "
+              f"of {sum(c[4] for c in counts)}")  # fmt: skip
     machine = (
         f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi {ca.__version__}"
     )

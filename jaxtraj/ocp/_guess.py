@@ -102,9 +102,11 @@ def simple_guess(problem: OCP, tf: float | None = None) -> Guess:
     UAV problem's ``tf_guess`` is the straight line at half the speed limit, the scale of the
     solutions (:func:`jaxtraj.uav.uav_problem`); ``simple_guess(problem, tf=90.0)`` is the
     paper's guess. Measured on fixed meshes (PSM 15, PSM 30, PSEM 2x15 on the six 2D worlds,
-    ``bench/results/vs_casadi_simple.md``), neither converges more reliably: 12 of 18 solves
-    with ours, 14 with the paper's; from a straight line through the obstacles the outcome is
-    decided by the iteration path for both.
+    each from the guess and from 9 starts perturbed by 1e-6, ``bench/results/vs_casadi_simple.md``),
+    neither converges more reliably: 122 of 180 solves with ours, 117 with the paper's. Nor does
+    another multiple of the lower bound (2, 3, 4, 6, 8, 12 or 20 times it: 46 to 53 of 72 solves
+    from 4 starts each). From a straight line through the obstacles the outcome is decided by the
+    iteration path.
     """
     tf = problem.tf_guess if tf is None else float(tf)
     x0 = _fill_free(problem.initial_state, problem.state_lower, problem.state_upper)
