@@ -169,6 +169,26 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng)
         assert np.abs(full_hess[~hess_mask]).max(initial=0) < 1e-12
 
 
+@pytest.mark.parametrize("name", ["simple2", "forest"])
+def test_path_derivatives_in_the_path_variables_alone_equal_the_full_ones(name, rng):
+    from jaxtraj.ocp._kernels import node_first, node_model, node_second
+
+    world = load_world(name)
+    problem = uav_problem(world)
+    model = node_model(problem)
+    assert model.path_vars == tuple(range(world.dimension))  # the obstacle rows read the position alone
+    full = replace(model, path_vars=None)
+    nx, nw = problem.n_states, problem.n_states + problem.n_controls
+    w = np.concatenate([problem.initial_state, problem.initial_control]) + 0.3 * rng.standard_normal((5, nw))
+    weights = (rng.standard_normal(5), rng.standard_normal((5, nx)), rng.standard_normal((5, problem.n_path)))
+    for ours, reference in (
+        (node_first(model, w, problem.params), node_first(full, w, problem.params)),
+        (node_second(model, w, *weights, problem.params), node_second(full, w, *weights, problem.params)),
+    ):
+        for a, b in zip(ours, reference):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+
+
 def test_no_compilation_for_a_new_mesh(problem):
     from jaxtraj.ocp import compilation_count
 
