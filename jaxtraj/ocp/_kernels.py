@@ -113,9 +113,13 @@ def _path_vars(problem: OCP, n_probes: int = 3, seed: int = 0) -> tuple[int, ...
     nw = problem.n_states + problem.n_controls
     scale = np.concatenate([problem.state_scale, problem.control_scale])
     w = np.random.default_rng(seed).standard_normal((n_probes, nw)) * scale
-    jac = jax.jit(jax.vmap(full.path_jacobian, in_axes=(0, None)))(w, problem.params)
-    used = np.flatnonzero((np.asarray(jac) != 0).any(axis=(0, 1)))
+    used = np.flatnonzero((np.asarray(_path_jacobians(full, w, problem.params)) != 0).any(axis=(0, 1)))
     return None if used.size == nw else tuple(int(k) for k in used)
+
+
+@partial(jax.jit, static_argnums=0)
+def _path_jacobians(model: NodeModel, w, params):
+    return jax.vmap(model.path_jacobian, in_axes=(0, None))(w, params)
 
 
 _PATH_VARS: weakref.WeakKeyDictionary[OCP, tuple[int, ...] | None] = weakref.WeakKeyDictionary()
