@@ -25,7 +25,7 @@ from __future__ import annotations
 import time
 import weakref
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 import jax
@@ -90,31 +90,32 @@ class NodeModel:
 
 def node_model(problem: OCP) -> NodeModel:
     """The problem's :class:`NodeModel`, with the ``w`` entries its path rows depend on."""
-    return NodeModel(
+    full = NodeModel(
         problem.dynamics,
         problem.running_cost,
         problem.path_constraints,
         problem.n_states,
         problem.n_controls,
         problem.n_path,
-        _cached_path_vars(problem),
     )
+    return replace(full, path_vars=_cached_path_vars(problem, full))
 
 
-def _path_vars(problem: OCP, n_probes: int = 3, seed: int = 0) -> tuple[int, ...] | None:
-    """The entries of ``w`` with a nonzero ``dh/dw`` at ``n_probes`` random points (as
-    :func:`block_patterns` probes), or ``None`` when that is all of them or there are no rows."""
+def _probe_points(problem: OCP, rng: np.random.Generator, n_probes: int) -> np.ndarray:
+    """``n_probes`` random ``w`` ``(n_probes, n_w)``: standard normal times the variable scales."""
+    scale = np.concatenate([problem.state_scale, problem.control_scale])
+    return rng.standard_normal((n_probes, scale.size)) * scale
+
+
+def _path_vars(problem: OCP, full: NodeModel, n_probes: int = 3, seed: int = 0) -> tuple[int, ...] | None:
+    """The entries of ``w`` with a nonzero ``dh/dw`` of ``full`` (the model differentiated in all
+    of them) at random points (:func:`_probe_points`, as :func:`block_patterns` probes), or
+    ``None`` when that is all of them or there are no rows."""
     if problem.path_constraints is None or problem.n_path == 0:
         return None
-    full = NodeModel(
-        problem.dynamics, problem.running_cost, problem.path_constraints,
-        problem.n_states, problem.n_controls, problem.n_path,
-    )  # fmt: skip
-    nw = problem.n_states + problem.n_controls
-    scale = np.concatenate([problem.state_scale, problem.control_scale])
-    w = np.random.default_rng(seed).standard_normal((n_probes, nw)) * scale
+    w = _probe_points(problem, np.random.default_rng(seed), n_probes)
     used = np.flatnonzero((np.asarray(_path_jacobians(full, w, problem.params)) != 0).any(axis=(0, 1)))
-    return None if used.size == nw else tuple(int(k) for k in used)
+    return None if used.size == w.shape[1] else tuple(int(k) for k in used)
 
 
 @partial(jax.jit, static_argnums=0)
@@ -125,9 +126,9 @@ def _path_jacobians(model: NodeModel, w, params):
 _PATH_VARS: weakref.WeakKeyDictionary[OCP, tuple[int, ...] | None] = weakref.WeakKeyDictionary()
 
 
-def _cached_path_vars(problem: OCP) -> tuple[int, ...] | None:
+def _cached_path_vars(problem: OCP, full: NodeModel) -> tuple[int, ...] | None:
     if problem not in _PATH_VARS:
-        _PATH_VARS[problem] = _path_vars(problem)
+        _PATH_VARS[problem] = _path_vars(problem, full)
     return _PATH_VARS[problem]
 
 
@@ -223,8 +224,7 @@ def block_patterns(problem: OCP, n_probes: int = 3, seed: int = 0) -> BlockPatte
     model = node_model(problem)
     nx, nw = problem.n_states, problem.n_states + problem.n_controls
     rng = np.random.default_rng(seed)
-    scale = np.concatenate([problem.state_scale, problem.control_scale])
-    w = rng.standard_normal((n_probes, nw)) * scale
+    w = _probe_points(problem, rng, n_probes)
     _, jf, _, grad_cost, jh = node_first(model, w, problem.params)
     hess, _, _ = node_second(
         model,
