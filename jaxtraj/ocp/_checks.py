@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import chebyshev
-from ._kernels import node_model, node_values
+from ._kernels import node_model, path_values
 from ._mesh import Mesh
 from ._problem import OCP
 from ._solution import dense_times
@@ -155,7 +155,7 @@ class RequiredRows:
 def path_excess(problem: OCP, w: np.ndarray) -> np.ndarray:
     """How far each path row leaves its bounds at node variables ``w (K, n_w)``: shape ``(K, n_path)``,
     positive outside (constraint units), negative inside (minus the distance to the nearer bound)."""
-    h = node_values(node_model(problem), np.asarray(w, float), problem.params)[2]
+    h = path_values(node_model(problem), np.asarray(w, float), problem.params)
     return np.maximum(problem.path_lower - h, h - problem.path_upper)
 
 

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from . import chebyshev
-from ._kernels import node_model, node_values
+from ._kernels import node_model
+from ._kernels import path_values as _kernel_path_values
 from ._mesh import Mesh
 from ._problem import OCP
 
@@ -204,7 +205,7 @@ def path_values(problem: OCP, mesh: Mesh, break_times: np.ndarray, states, contr
     """Path-constraint values ``h`` on the interpolants of node ``states`` ``(M, n_x)`` and
     ``controls`` ``(M, n_u)`` at times ``t`` ``(K,)`` (s); shape ``(K, n_path)``."""
     w = np.concatenate([piecewise(mesh, break_times, states, t), piecewise(mesh, break_times, controls, t)], axis=1)
-    return node_values(node_model(problem), w, problem.params)[2]
+    return _kernel_path_values(node_model(problem), w, problem.params)
 
 
 def compute_metrics(problem: OCP, states, controls, defects, path_dense) -> Metrics:
@@ -213,7 +214,7 @@ def compute_metrics(problem: OCP, states, controls, defects, path_dense) -> Metr
     control_excess = bound_excess(controls, problem.control_lower, problem.control_upper)
     if problem.n_path:
         w = np.concatenate([states, controls], axis=1)
-        h_nodes = node_values(node_model(problem), w, problem.params)[2]
+        h_nodes = _kernel_path_values(node_model(problem), w, problem.params)
         path_nodes = bound_excess(h_nodes, problem.path_lower, problem.path_upper)
         path_dense = bound_excess(path_dense, problem.path_lower, problem.path_upper)
     else:

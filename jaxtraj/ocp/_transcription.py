@@ -81,7 +81,18 @@ import scipy.sparse as sp
 
 from . import chebyshev
 from ._checks import CheckPoints
-from ._kernels import BlockPatterns, NodeModel, block_patterns, node_first, node_model, node_second, node_values
+from ._kernels import (
+    BlockPatterns,
+    NodeModel,
+    block_patterns,
+    node_first,
+    node_model,
+    node_second,
+    node_values,
+    path_first,
+    path_second,
+    path_values,
+)
 from ._mesh import Mesh
 from ._problem import OCP
 
@@ -120,10 +131,11 @@ class NLPArrays:
         check_location: location of each check row ``(C,)``, an index into ``check_interp``.
         lifted: the node variables that the path rows read ``(n_y,)``, lifted at every location.
         check_entry: check row of each check-row Jacobian entry.
-        check_entry_col: node variable of each such entry (one of ``lifted``).
+        check_entry_var: variable of each such entry, an index into the model's path variables
+            (:attr:`~jaxtraj.ocp._kernels.NodeModel.path_indices`, which hold ``lifted``).
         lift_values: the constant Jacobian entries of the lifting rows.
         check_hess_entry: check location of each check-row Hessian entry.
-        check_hess_a: first path-Hessian index of each such entry.
+        check_hess_a: first path-Hessian index of each such entry (into the path variables).
         check_hess_b: second path-Hessian index of each such entry.
         hess_target: Hessian nonzero that each raw Hessian value adds into.
         jac_scale: variable scale of each Jacobian nonzero's column.
@@ -153,7 +165,7 @@ class NLPArrays:
     check_location: np.ndarray
     lifted: np.ndarray
     check_entry: np.ndarray
-    check_entry_col: np.ndarray
+    check_entry_var: np.ndarray
     lift_values: np.ndarray
     check_hess_entry: np.ndarray
     check_hess_a: np.ndarray
@@ -250,7 +262,7 @@ class NLP:
         rows = [defects.ravel(), path[self.node_rows]]
         if self.n_check_rows:
             located, lifting = self._located(w, y)
-            check_path = node_values(self.model, located, self.problem.params)[2]
+            check_path = path_values(self.model, located, self.problem.params)
             rows.append(check_path[a.check_location, self.checks.row])
             rows.append(lifting.ravel())
         return objective, np.concatenate(rows + [a.time_rows @ theta])
@@ -284,9 +296,9 @@ class NLP:
         a = self.arrays
         if not self.n_check_rows:
             return np.zeros(0)
-        jh = node_first(self.model, self._located(w, y)[0], self.problem.params)[4]
+        jh = path_first(self.model, self._located(w, y)[0], self.problem.params)
         entry = a.check_entry
-        return jh[a.check_location[entry], self.checks.row[entry], a.check_entry_col]
+        return jh[a.check_location[entry], self.checks.row[entry], a.check_entry_var]
 
     def hessian(self, z_hat: np.ndarray, multipliers: np.ndarray, objective_factor: float) -> np.ndarray:
         a, pat = self.arrays, self.patterns
@@ -313,9 +325,7 @@ class NLP:
             weights = np.zeros((n_places, self.problem.n_path))
             np.add.at(weights, (a.check_location, self.checks.row), nu)
             located = self._located(w, y)[0]
-            check_hess = node_second(
-                self.model, located, np.zeros(n_places), np.zeros((n_places, nx)), weights, self.problem.params
-            )[0]
+            check_hess = path_second(self.model, located, weights, self.problem.params)
             raw.append(check_hess[a.check_hess_entry, a.check_hess_a, a.check_hess_b])
         values = np.bincount(a.hess_target, weights=np.concatenate(raw), minlength=self.hessian_rows.size)
         return values * a.hess_scale
@@ -481,6 +491,10 @@ def transcribe(
     located = CheckPoints(places[:, 0].astype(np.int64), places[:, 1], np.zeros(len(places), np.int64))
     check_interp = located.interpolation(mesh)
     lifted = np.unique(patterns.path_cols).astype(np.int64)
+    model = node_model(problem)
+    path_vars = model.path_indices  # the check kernels' derivatives are in these entries alone
+    if not np.isin(lifted, path_vars).all():
+        raise ValueError("the block patterns' path columns are not all path variables of the problem's model")
     n_loc, n_y = len(located), lifted.size
     lift_of = np.full(nw, -1, dtype=np.int64)
     lift_of[lifted] = np.arange(n_y)
@@ -604,11 +618,11 @@ def transcribe(
         check_location=check_location,
         lifted=lifted,
         check_entry=check_entry,
-        check_entry_col=check_col,
+        check_entry_var=np.searchsorted(path_vars, check_col),
         lift_values=lift_values,
         check_hess_entry=hc_entry,
-        check_hess_a=hc_a,
-        check_hess_b=hc_b,
+        check_hess_a=np.searchsorted(path_vars, hc_a),
+        check_hess_b=np.searchsorted(path_vars, hc_b),
         hess_target=hess_target.ravel(),
         jac_scale=z_scale[jacobian_cols],
         hess_scale=z_scale[hessian_rows] * z_scale[hessian_cols],
@@ -616,7 +630,7 @@ def transcribe(
     return NLP(
         problem=problem,
         mesh=mesh,
-        model=node_model(problem),
+        model=model,
         patterns=patterns,
         arrays=arrays,
         n_variables=z_scale.size,

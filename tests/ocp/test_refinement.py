@@ -181,8 +181,10 @@ def test_pipeline_end_to_end(world_name, method, guess, iterations):
         assert all(r.segments == 1 for r in result.refinement.history)
     # the paper's table measures are consistent with the dense check
     assert (result.measures["obstacle_violation"] > 0) <= (result.measures["min_clearance_dense"] < 0)
-    # no compilation during refinement: at most the first solve of a new problem compiles
-    assert compilation_count() - before <= 3
+    # no compilation during refinement: at most the first solve of a new problem compiles, once
+    # per kernel (three at the nodes, three path-row kernels at the check locations) and once
+    # for the path-variable probe (the path-row Jacobian kernel with the full model)
+    assert compilation_count() - before <= 7
 
 
 def test_refinement_stops_at_max_iterations_and_says_so(simple2):

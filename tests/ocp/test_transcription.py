@@ -171,7 +171,15 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng)
 
 @pytest.mark.parametrize("name", ["simple2", "forest"])
 def test_path_derivatives_in_the_path_variables_alone_equal_the_full_ones(name, rng):
-    from jaxtraj.ocp._kernels import node_first, node_model, node_second
+    from jaxtraj.ocp._kernels import (
+        node_first,
+        node_model,
+        node_second,
+        node_values,
+        path_first,
+        path_second,
+        path_values,
+    )
 
     world = load_world(name)
     problem = uav_problem(world)
@@ -187,6 +195,15 @@ def test_path_derivatives_in_the_path_variables_alone_equal_the_full_ones(name, 
     ):
         for a, b in zip(ours, reference):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    # the check locations' path-only kernels: the same values and derivatives, in the path variables
+    idx = model.path_indices
+    path_hessian = node_second(full, w, np.zeros(5), np.zeros((5, nx)), weights[2], problem.params)[0]
+    for ours, reference in (
+        (path_values(model, w, problem.params), node_values(full, w, problem.params)[2]),
+        (path_first(model, w, problem.params), node_first(full, w, problem.params)[4][:, :, idx]),
+        (path_second(model, w, weights[2], problem.params), path_hessian[:, idx][:, :, idx]),
+    ):
+        np.testing.assert_allclose(ours, reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
 
 
 def test_no_compilation_for_a_new_mesh(problem):
