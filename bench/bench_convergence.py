@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worlds", default=",".join(two_d), help="comma-separated (default: every 2D world)")
     parser.add_argument("--time-limit", type=float, default=60.0, help="cap per run (s)")
     parser.add_argument("--no-dual-warm-start", action="store_true")
-    parser.add_argument("--interval-checks", type=int, default=RefinementSettings.interval_checks)
+    parser.add_argument("--interval-checks", type=int, default=None, help="default: the problem's own (1 in 2D)")
     parser.add_argument("--tag", default="", help="suffix of the output files")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     args = parser.parse_args(argv)
@@ -72,12 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     stem = "convergence" + (f"_{args.tag}" if args.tag else "")
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, args.out / f"{stem}.csv", COLUMNS + ("steps",))
+    checks = "the problem's own" if args.interval_checks is None else args.interval_checks
     text = "\n".join([
         f"# Convergence: {ok} of {len(rows)} runs ok, {ipopt} IPOPT iterations in all",
         "",
         f"{datetime.date.today()}, {platform.machine()} ({os.cpu_count()} cores), Python {platform.python_version()}; "
         f"eps_a,max <= 1e-2, <= 10 iterations, {args.time_limit:g} s cap per run; dual warm start "
-        f"{'off' if args.no_dual_warm_start else 'on'}, check points per interval {args.interval_checks}. "
+        f"{'off' if args.no_dual_warm_start else 'on'}, check points per interval {checks}. "
         "`steps`: IPOPT iterations of each refinement step.",
         "",
         markdown_table(rows, TABLE),

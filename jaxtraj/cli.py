@@ -219,9 +219,10 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument(
         "--interval-checks",
         type=_integer(0),
-        default=1,
+        default=None,
         metavar="N",
-        help="check points inside every node interval on every solve (default 1; 0: none)",
+        help="check points inside every node interval on every solve (default: the world's, "
+        "1 in 2D and 3 in 3D; 0: none)",
     )
     pl.add_argument(
         "--no-dual-warm-start",

@@ -79,6 +79,9 @@ class OCP:
             and still matter: the refinement loop leaves rows farther than this out of the NLP
             until a solution approaches them (:class:`~jaxtraj.ocp.RefinementSettings`
             ``row_margin``); ``inf`` (default) imposes every row everywhere.
+        interval_checks: check points inside every node interval that the refinement loop
+            imposes the path rows at on every solve (:class:`~jaxtraj.ocp.RefinementSettings`
+            ``interval_checks``, which overrides it); 1 (default): the midpoint.
         tf_bounds: ``(tf_min, tf_max)`` in seconds; equal values fix ``t_f``.
         tf_guess: typical final time (s) for guesses that know nothing but the OCP (the simple
             guess); ``None``: the middle of ``tf_bounds`` (``max(2 tf_min, 1)`` if unbounded).
@@ -108,6 +111,7 @@ class OCP:
     path_lower: Any = None
     path_upper: Any = None
     path_margin: float = np.inf
+    interval_checks: int = 1
     tf_bounds: tuple[float, float] = (0.0, np.inf)
     tf_guess: float | None = None
     time_weight: float = 0.0
@@ -173,6 +177,10 @@ class OCP:
         if not margin > 0.0:
             raise ValueError(f"path_margin must be positive, got {self.path_margin!r}")
         set_("path_margin", margin)
+        checks = self.interval_checks
+        if isinstance(checks, bool) or not isinstance(checks, (int, np.integer)) or checks < 0:
+            raise ValueError(f"interval_checks must be a non-negative integer, got {checks!r}")
+        set_("interval_checks", int(checks))
 
         x0, u0 = jnp.zeros(nx), jnp.zeros(nu)
         out = jax.eval_shape(self.dynamics, x0, u0, self.params)

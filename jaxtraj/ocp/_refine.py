@@ -38,6 +38,8 @@ midpoints make the violation shallower (walls: 0.07) rather than impossible; wit
 solves pull the trajectory out (walls, every path level, PSM and PSEM: ok in 3–4 solves).
 Measured cost: a first NLP from a guess that runs through several obstacles is harder
 (random_columns from the simple guess ends at the time limit; ``interval_checks=0`` ends ok there).
+A problem may ask for more (``OCP.interval_checks``, which the setting overrides): the 3D
+worlds' problems use 3 (:data:`~jaxtraj.uav._problem.BOX_INTERVAL_CHECKS` says why).
 
 ``row_margin`` prunes node rows (the 3D worlds' problems set it, ``OCP.path_margin``; 2D ones
 impose every row): from the second solve on, a path row is imposed at a node only where the guess,
@@ -115,7 +117,8 @@ class RefinementSettings:
             the problem's own ``path_margin`` (``inf`` unless it sets one).
         interval_checks: check points inside every node interval on every solve, with the path
             rows the guess comes within ``check_margin`` (constraint units; at most the row margin)
-            of there, all of them on the first solve (see the module docstring); 0: none.
+            of there, all of them on the first solve (see the module docstring); 0: none;
+            ``None`` (default): the problem's own ``interval_checks`` (1 unless it sets one).
         dual_warm_start: start every solve after the first from the previous solution's
             multipliers, mapped onto the new mesh (:mod:`jaxtraj.ocp._warmstart`), not only its primal.
     """
@@ -131,7 +134,7 @@ class RefinementSettings:
     path_tolerance: float = 1e-3
     check_points: bool = True
     row_margin: float | None = None
-    interval_checks: int = 1
+    interval_checks: int | None = None
     check_margin: float = 2.0
     dual_warm_start: bool = True
 
@@ -150,12 +153,18 @@ class RefinementSettings:
             raise ValueError(f"dense_per_interval must be >= 2, got {self.dense_per_interval}")
         if not (math.isfinite(self.path_tolerance) and self.path_tolerance > 0):
             raise ValueError(f"path_tolerance must be finite and positive, got {self.path_tolerance}")
-        if int(self.interval_checks) != self.interval_checks or self.interval_checks < 0:
+        checks = self.interval_checks
+        if checks is not None and (isinstance(checks, bool) or int(checks) != checks or checks < 0):
             raise ValueError(f"interval_checks must be a non-negative integer, got {self.interval_checks!r}")
         if not self.check_margin > 0:
             raise ValueError(f"check_margin must be positive, got {self.check_margin}")
         if self.row_margin is not None and not self.row_margin > 0:
             raise ValueError(f"row_margin must be positive, got {self.row_margin}")
+
+    def checks_per_interval(self, problem: OCP) -> int:
+        """The interval check points of every solve of ``problem``: :attr:`interval_checks`, or
+        the problem's own ``interval_checks`` where that is ``None``."""
+        return problem.interval_checks if self.interval_checks is None else int(self.interval_checks)
 
 
 @dataclass(frozen=True, eq=False)
@@ -477,6 +486,6 @@ def _path_rows(
     mask, checks = required.place(mesh, breaks, mask)
     sample = lambda t: np.concatenate(guess.sample(t), axis=1)  # noqa: E731
     margin = math.inf if first else min(settings.check_margin, row_margin)  # first: see the module docstring
-    count = settings.interval_checks if settings.check_points else 0
+    count = settings.checks_per_interval(problem) if settings.check_points else 0
     near = interval_checks(problem, mesh, breaks, sample, count, margin, active)
     return mask, checks.merge(near)

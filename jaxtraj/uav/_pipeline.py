@@ -235,7 +235,11 @@ def check_plan(
     problem = uav_problem(world, model=model, time_weight=time_weight)
     n_points = settings.min_points if points is None else int(points)
     # the first NLP at its largest: every obstacle at every node and interval check point
-    check_size(problem, Mesh.single(n_points), check_rows=problem.n_path * settings.interval_checks * (n_points - 1))
+    check_size(
+        problem,
+        Mesh.single(n_points),
+        check_rows=problem.n_path * settings.checks_per_interval(problem) * (n_points - 1),
+    )
     return problem, typed, n_points, attempts
 
 

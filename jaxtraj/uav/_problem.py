@@ -80,6 +80,14 @@ CLEARANCE_TOLERANCE = 1e-3
 #: the 3D problems' ``path_margin`` (m): a box row enters the NLP where the guess comes within
 #: this of the box's required distance, from the second solve on (:mod:`jaxtraj.ocp._refine`)
 BOX_ROW_MARGIN = 0.5
+#: the 3D problems' ``interval_checks``: check points per node interval on every solve (2D: 1).
+#: A PSM node interval of forest or orchard passes several trees, and with one midpoint the
+#: loop spent its solves re-solving the same mesh with check rows added where the last solution
+#: cut a corner. Measured on the twelve 3D plans (forest, orchard, random_spheres x PSM, PSEM x
+#: position, orientation guesses, 60 s each, one after another on one machine): 1 check point
+#: ended 4 ok, 2 and 3 ended 7 each (forest and orchard 4, 6 and 7 of 8; random_spheres 0, 1 and 0
+#: of 4), and 3 the faster: its seven took 24-56 s (median 39 s), those of 2 took 31-62 s (52 s).
+BOX_INTERVAL_CHECKS = 3
 
 
 def running_cost(x, u, p):
@@ -212,6 +220,7 @@ def uav_problem(
         path_lower=path_lower,
         path_upper=path_upper,
         path_margin=BOX_ROW_MARGIN if world.boxes is not None else np.inf,
+        interval_checks=BOX_INTERVAL_CHECKS if world.boxes is not None else 1,
         tf_bounds=(tf_min, model.tf_max),
         tf_guess=min(2.0 * tf_min, model.tf_max) if tf_min > 0 else None,
         time_weight=time_weight,
