@@ -171,37 +171,29 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng)
 
 @pytest.mark.parametrize("name", ["simple2", "forest"])
 def test_path_derivatives_in_the_path_variables_alone_equal_the_full_ones(name, rng):
-    from jaxtraj.ocp._kernels import (
-        node_first,
-        node_model,
-        node_second,
-        node_values,
-        path_first,
-        path_second,
-        path_values,
-    )
+    from jaxtraj.ocp import _kernels as k
 
     world = load_world(name)
     problem = uav_problem(world)
-    model = node_model(problem)
+    model = k.node_model(problem)
     assert model.path_vars == tuple(range(world.dimension))  # the obstacle rows read the position alone
     full = replace(model, path_vars=None)
     nx, nw = problem.n_states, problem.n_states + problem.n_controls
     w = np.concatenate([problem.initial_state, problem.initial_control]) + 0.3 * rng.standard_normal((5, nw))
     weights = (rng.standard_normal(5), rng.standard_normal((5, nx)), rng.standard_normal((5, problem.n_path)))
     for ours, reference in (
-        (node_first(model, w, problem.params), node_first(full, w, problem.params)),
-        (node_second(model, w, *weights, problem.params), node_second(full, w, *weights, problem.params)),
+        (k.node_first(model, w, problem.params), k.node_first(full, w, problem.params)),
+        (k.node_second(model, w, *weights, problem.params), k.node_second(full, w, *weights, problem.params)),
     ):
         for a, b in zip(ours, reference):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
     # the check locations' path-only kernels: the same values and derivatives, in the path variables
     idx = model.path_indices
-    path_hessian = node_second(full, w, np.zeros(5), np.zeros((5, nx)), weights[2], problem.params)[0]
+    path_hessian = k.node_second(full, w, np.zeros(5), np.zeros((5, nx)), weights[2], problem.params)[0]
     for ours, reference in (
-        (path_values(model, w, problem.params), node_values(full, w, problem.params)[2]),
-        (path_first(model, w, problem.params), node_first(full, w, problem.params)[4][:, :, idx]),
-        (path_second(model, w, weights[2], problem.params), path_hessian[:, idx][:, :, idx]),
+        (k.path_values(model, w, problem.params), k.node_values(full, w, problem.params)[2]),
+        (k.path_first(model, w, problem.params), k.node_first(full, w, problem.params)[4][:, :, idx]),
+        (k.path_second(model, w, weights[2], problem.params), path_hessian[:, idx][:, :, idx]),
     ):
         np.testing.assert_allclose(ours, reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
 
