@@ -8,8 +8,8 @@ corner of an obstacle between two nodes). Three pieces close that gap:
   nodes of a segment, on its interpolant ``w(tau) = sum_j l_j(tau) w_j``. The interpolation
   weights ``l_j`` are constants of the mesh; the NLP holds the interpolant's value at each
   check location as lifted variables tied to the nodes by linear rows
-  (:mod:`jaxtraj.ocp._transcription`), so each row has exact, sparse derivatives from the same
-  per-node kernels (no new compiled code) in those variables only.
+  (:mod:`jaxtraj.ocp._transcription`), so each row has exact, sparse derivatives in those
+  variables only, from path-only kernels (:func:`~jaxtraj.ocp._kernels.path_first`: no dynamics).
 * A **row mask** ``(M, n_path)`` says which path rows the NLP imposes at which node, so rows far
   from their bound (an obstacle far from the trajectory) need not be in the NLP at all
   (:func:`near_rows`).
