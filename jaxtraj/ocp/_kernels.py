@@ -96,16 +96,12 @@ class NodeModel:
         return jax.hessian(lambda v: mu @ self.path(w.at[idx].set(v), params))(w[idx])
 
     def path_jacobian(self, w, params):
-        """``dh/dw`` ``(n_path, n_w)``, differentiated in :attr:`path_vars` only."""
-        if self.path_vars is None:
-            return jax.jacfwd(self.path)(w, params)
+        """``dh/dw`` ``(n_path, n_w)``: :meth:`path_jacobian_in_vars`, zero in the other entries."""
         sub = self.path_jacobian_in_vars(w, params)
         return jnp.zeros((self.n_path, w.shape[0]), w.dtype).at[:, self.path_indices].set(sub)
 
     def path_hessian(self, w, mu, params):
-        """The Hessian ``(n_w, n_w)`` of ``mu . h``, differentiated in :attr:`path_vars` only."""
-        if self.path_vars is None:
-            return jax.hessian(lambda v: mu @ self.path(v, params))(w)
+        """The Hessian ``(n_w, n_w)`` of ``mu . h``: :meth:`path_hessian_in_vars`, zero elsewhere."""
         idx = self.path_indices
         sub = self.path_hessian_in_vars(w, mu, params)
         return jnp.zeros((w.shape[0], w.shape[0]), w.dtype).at[np.ix_(idx, idx)].set(sub)
