@@ -82,6 +82,14 @@ class OCP:
         interval_checks: check points inside every node interval that the refinement loop
             imposes the path rows at on every solve (:class:`~jaxtraj.ocp.RefinementSettings`
             ``interval_checks``, which overrides it); 1 (default): the midpoint.
+        path_backoff: how far inside its bounds (constraint units, ``(n_path,)`` or a scalar,
+            default 0) the NLP imposes each path row at the nodes and check points: it asks for
+            ``path_lower + backoff <= h <= path_upper - backoff`` (:attr:`nlp_path_bounds`), while
+            the refinement loop's dense check and stop rule measure ``h`` against the bounds
+            themselves. The interpolant may bulge between the points where a row is imposed;
+            a backoff lets it bulge by that much more before the dense check fails it. Fixed
+            boundary values must satisfy the tightened rows (the UAV problem caps each row's
+            backoff at its endpoints' slack, :mod:`jaxtraj.uav`).
         tf_bounds: ``(tf_min, tf_max)`` in seconds; equal values fix ``t_f``.
         tf_guess: typical final time (s) for guesses that know nothing but the OCP (the simple
             guess); ``None``: the middle of ``tf_bounds`` (``max(2 tf_min, 1)`` if unbounded).
@@ -112,6 +120,7 @@ class OCP:
     path_upper: Any = None
     path_margin: float = np.inf
     interval_checks: int = 1
+    path_backoff: Any = None
     tf_bounds: tuple[float, float] = (0.0, np.inf)
     tf_guess: float | None = None
     time_weight: float = 0.0
@@ -202,6 +211,19 @@ class OCP:
         bad = np.flatnonzero(self.path_lower > self.path_upper)
         if bad.size:
             raise ValueError(f"path_lower > path_upper at index {bad.tolist()}")
+        backoff = self.path_backoff
+        if backoff is not None and np.ndim(backoff) == 0:
+            backoff = np.full(n_path, backoff)
+        set_("path_backoff", _vector("path_backoff", backoff, n_path, 0.0))
+        bad = np.flatnonzero(~np.isfinite(self.path_backoff) | (self.path_backoff < 0))
+        if not bad.size:
+            lower, upper = self.nlp_path_bounds
+            bad = np.flatnonzero(lower > upper)
+        if bad.size:
+            raise ValueError(
+                f"path_backoff must be finite, >= 0 and keep path_lower + backoff <= path_upper - backoff; "
+                f"not so at index {bad.tolist()}"
+            )
         set_("state_scale", self._scale("state_scale", self.state_scale, self.state_lower, self.state_upper))
         set_("control_scale", self._scale("control_scale", self.control_scale, self.control_lower, self.control_upper))
         for names, n, label in ((self.state_names, nx, "state_names"), (self.control_names, nu, "control_names")):
@@ -221,6 +243,12 @@ class OCP:
         if np.any(~np.isfinite(arr) | (arr <= 0)):
             raise ValueError(f"{name} must be finite and positive, got {arr.tolist()}")
         return _power_of_two(arr)
+
+    @property
+    def nlp_path_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds the NLP imposes on ``h`` at the nodes and check points, each ``(n_path,)``:
+        ``path_lower + path_backoff`` and ``path_upper - path_backoff`` (infinite bounds stay)."""
+        return self.path_lower + self.path_backoff, self.path_upper - self.path_backoff
 
     @property
     def free_final_time(self) -> bool:

@@ -40,6 +40,10 @@ Measured cost: a first NLP from a guess that runs through several obstacles is h
 (random_columns from the simple guess ends at the time limit; ``interval_checks=0`` ends ok there).
 A problem may ask for more (``OCP.interval_checks``, which the setting overrides): the 3D
 worlds' problems use 3 (:data:`~jaxtraj.uav._problem.BOX_INTERVAL_CHECKS` says why).
+A problem may also have the NLP keep its rows inside their bounds by a margin
+(``OCP.path_backoff``; the 3D worlds' problems do, :data:`~jaxtraj.uav._problem.BOX_BACKOFF`); the
+dense check and condition (c) measure the bounds themselves, so the interpolant may bulge that
+much more between the constraint points before a solve is repeated.
 
 ``row_margin`` prunes node rows (the 3D worlds' problems set it, ``OCP.path_margin``; 2D ones
 impose every row): from the second solve on, a path row is imposed at a node only where the guess,

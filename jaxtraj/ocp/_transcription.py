@@ -34,9 +34,10 @@ Constraints ``g(z)``, in this order:
 1. collocation defects, one block per collocation point ``p = (k, i)`` (junction nodes are
    collocated by both of their segments): ``sum_l D_k[i, l] x_{k,l} - h_k / 2 f(x_{k,i}, u_{k,i})``;
 2. path constraints ``h_r(x_j, u_j)`` at the nodes, for the ``(j, r)`` of the row mask (all
-   by default; row-major order);
+   by default; row-major order), within :attr:`OCP.nlp_path_bounds <jaxtraj.OCP.nlp_path_bounds>`
+   (the path bounds tightened by ``path_backoff``, none by default);
 3. check rows ``h_r(y_l)`` between the nodes (see :mod:`jaxtraj.ocp._checks`; none by default),
-   in the lifted variables of their location ``l = (k, tau)``;
+   in the lifted variables of their location ``l = (k, tau)``, within the same bounds;
 4. the lifting rows ``y_l - sum_j l_j(tau) w_{k,j}[lifted] = 0``: ``y_l`` is segment ``k``'s
    interpolant at ``tau``, in the node variables the path rows read (positions, for obstacles).
    The NLP is the same as with ``h_r`` of the interpolant itself; its sparsity is not. There a
@@ -587,11 +588,12 @@ def transcribe(
     time_upper = np.full(n_time_rows, np.inf if mesh.free_breaks else 0.0)
     node_row_of = np.nonzero(node_rows)[1]
     lifts, defect_bounds = np.zeros(n_lift_rows), np.zeros(n_defects)
+    path_lower, path_upper = problem.nlp_path_bounds
     constraint_lower = np.concatenate(
-        [defect_bounds, problem.path_lower[node_row_of], problem.path_lower[checks.row], lifts, np.zeros(n_time_rows)]
+        [defect_bounds, path_lower[node_row_of], path_lower[checks.row], lifts, np.zeros(n_time_rows)]
     )
     constraint_upper = np.concatenate(
-        [defect_bounds, problem.path_upper[node_row_of], problem.path_upper[checks.row], lifts, time_upper]
+        [defect_bounds, path_upper[node_row_of], path_upper[checks.row], lifts, time_upper]
     )
     collect = sp.csr_matrix((np.ones(n_points), (point_node, np.arange(n_points))), shape=(n_nodes, n_points))
     arrays = NLPArrays(

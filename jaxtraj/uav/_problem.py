@@ -29,15 +29,25 @@ Where we differ from the paper's literal NLP, and why:
   2D worlds: the paper's columns, ``(x - x_o)^2 + (y - y_o)^2 >= R^2`` with
   ``R = r_obs + r_safe``. 3D worlds: not the paper code's circumscribed spheres, which make the
   shipped worlds' endpoints infeasible, but the occupied cell boxes themselves, merged
-  (:mod:`jaxtraj.worlds.boxes`, which says why): ``D_o(r)^2 >= R_o^2``, where ``D_o`` is a smooth
-  distance to box ``o`` (:func:`smooth_box_distance`, at most
+  (:mod:`jaxtraj.worlds.boxes`, which says why): ``D_o(r) - R_o >= 0`` (metres), where ``D_o``
+  is a smooth distance to box ``o`` (:func:`smooth_box_distance`, at most
   :data:`~jaxtraj.worlds.boxes.SMOOTHING_BOUND` above the exact distance) and
   ``R_o = required_o + SMOOTHING_BOUND``, so a satisfied row keeps the exact distance; a box
-  relaxed for an endpoint gets at most that endpoint's own smooth distance. Each row is divided
-  by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`, 1 mm): the feasible set is unchanged, and
-  the row reads in metres near the keep-out boundary — exactly so at the tolerance, where
-  ``(d^2 - R^2) / (2R - c) = -c`` is ``d = R - c``. So the refinement loop's default path
-  tolerance of 1e-3 (constraint units) means "clearance >= -1 mm" (:mod:`jaxtraj.ocp._refine`).
+  relaxed for an endpoint gets at most that endpoint's own smooth distance. The 2D rows are
+  divided by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`, 1 mm): the feasible set is
+  unchanged, and the row reads in metres near the keep-out boundary — exactly so at the
+  tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is ``d = R - c``. So in 2D and 3D the
+  refinement loop's default path tolerance of 1e-3 (constraint units) means "clearance >= -1 mm"
+  (:mod:`jaxtraj.ocp._refine`).
+* **Backoff (3D).** The optimiser imposes a row at the nodes and check points only, and the
+  interpolant bulges between them; the dense check then fails it by a hair (random_spheres:
+  the last solves of a plan hovered at 1.1-1.9 mm of excess, each re-solve's new check row moving
+  the bulge as ``t_f`` grew, until the time ran out). The 3D problems therefore ask the NLP for
+  :data:`BOX_BACKOFF` (1 mm) beyond each box's required distance (``OCP.path_backoff``), capped
+  at the endpoints' own slack so the fixed endpoints stay feasible (a relaxed box: none), while
+  the stop rule still measures the required distance itself. A bulge of up to 2 mm between the
+  constraint points then passes; the required distance is never lowered. 2D problems impose
+  the paper's rows exactly (no backoff).
 * **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
   ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
   implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
@@ -88,6 +98,14 @@ BOX_ROW_MARGIN = 0.5
 #: ended 4 ok, 2 and 3 ended 7 each (forest and orchard 4, 6 and 7 of 8; random_spheres 0, 1 and 0
 #: of 4), and 3 the faster: its seven took 24-56 s (median 39 s), those of 2 took 31-62 s (52 s).
 BOX_INTERVAL_CHECKS = 3
+#: the 3D problems' ``path_backoff`` (m): the NLP keeps every box this much beyond its required
+#: distance at the nodes and check points, while the stop rule accepts a dense-sample clearance
+#: down to -:data:`CLEARANCE_TOLERANCE` (module docstring, "Backoff"). Measured on the twelve 3D
+#: plans (IPOPT budget 800 per plan, no wall-clock limit): 12 ok both without and with it; IPOPT
+#: iterations 5118 -> 3762 and solves 69 -> 42 in all; random_spheres 2348 -> 1197 iterations,
+#: orchard 1567 -> 1042, forest 1203 -> 1523 (its first solves end at another local optimum,
+#: J = 8.4 against 11.0, which then needs more points)
+BOX_BACKOFF = CLEARANCE_TOLERANCE
 
 
 def running_cost(x, u, p):
@@ -186,7 +204,8 @@ def uav_problem(
         params["keep_out_radius"] = jnp.asarray(world.keep_out_radius)
         rows, n_obs = _obstacle_constraints, len(world.obstacle_centres)
     else:
-        params.update(_box_params(world.boxes, [world.start, world.goal]))
+        box_params, backoff = _box_params(world.boxes, [world.start, world.goal])
+        params.update(box_params)
         rows, n_obs = _box_constraints, len(world.boxes)
     vmax = model.velocity_max
     tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
@@ -198,10 +217,12 @@ def uav_problem(
         path = _with_norm(rows) if n_obs else _norm_constraint
         path_lower = np.concatenate([np.zeros(n_obs), [0.0]])
         path_upper = np.concatenate([np.full(n_obs, np.inf), [0.0]])
+        path_backoff = None if world.boxes is None else np.concatenate([backoff, [0.0]])
     else:
         path = rows if n_obs else None
         path_lower = np.zeros(n_obs) if n_obs else None
         path_upper = None
+        path_backoff = None if world.boxes is None else backoff
     return OCP(
         dynamics=quadrotor.dynamics,
         running_cost=running_cost,
@@ -219,6 +240,7 @@ def uav_problem(
         path_constraints=path,
         path_lower=path_lower,
         path_upper=path_upper,
+        path_backoff=path_backoff,
         path_margin=BOX_ROW_MARGIN if world.boxes is not None else np.inf,
         interval_checks=BOX_INTERVAL_CHECKS if world.boxes is not None else 1,
         tf_bounds=(tf_min, model.tf_max),
@@ -229,19 +251,22 @@ def uav_problem(
     )
 
 
-def _box_params(obstacles: boxes.Boxes, endpoints) -> dict:
-    """The box rows' parameters: centres, half-extents, smoothing, and each box's row radius
+def _box_params(obstacles: boxes.Boxes, endpoints) -> tuple[dict, np.ndarray]:
+    """The box rows' parameters (centres, half-extents, smoothing, and each box's row radius
     ``min(required + SMOOTHING_BOUND, D(start), D(goal))``, so the fixed endpoints satisfy their
-    rows (a relaxed box: the endpoint's own smooth distance)."""
+    rows; a relaxed box: the endpoint's own smooth distance) and each row's backoff ``(n,)`` (m):
+    :data:`BOX_BACKOFF`, but at most the endpoints' slack ``D(endpoint) - radius``, so they
+    satisfy the tightened rows too (a relaxed box: 0)."""
     centres, halves = jnp.asarray(obstacles.centres), jnp.asarray(obstacles.halves)
-    own = [np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints]
-    radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, np.minimum(*own))
-    return {
+    own = np.minimum(*[np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints])
+    radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, own)
+    params = {
         "box_centres": centres,
         "box_halves": halves,
         "box_radius": jnp.asarray(radius),
         "box_smoothing": jnp.asarray(boxes.SMOOTHING_M),
     }
+    return params, np.clip(own - radius, 0.0, BOX_BACKOFF)
 
 
 def clearance(world: World, positions) -> np.ndarray:

@@ -12,9 +12,9 @@ CENTRE = np.array([1.0, -0.05])  # just off the straight line, so that the way r
 RADIUS = 0.3
 
 
-def planar_problem():
+def planar_problem(**kw):
     """A planar double integrator from (0, 0) to (2, 0) in 1 s (free velocities), minimum energy,
-    past a disc."""
+    past a disc (keywords go to :class:`~jaxtraj.OCP`)."""
 
     def dynamics(x, u, p):
         return jnp.concatenate([x[2:], u])
@@ -26,7 +26,7 @@ def planar_problem():
     return jt.OCP(
         dynamics, lambda x, u, p: u @ u, 4, 2, params={"centre": jnp.asarray(CENTRE), "radius": RADIUS},
         initial_state=[0, 0, np.nan, np.nan], final_state=[2, 0, np.nan, np.nan], path_constraints=disc,
-        tf_bounds=(1, 1),
+        tf_bounds=(1, 1), **kw,
     )  # fmt: skip
 
 
@@ -60,6 +60,28 @@ def test_crafted_crossing_between_nodes_is_detected_and_fixed():
     assert fixed.history[-1].check_rows > 0
     assert brute_force_excess(fixed.solution) <= settings.path_tolerance
     assert fixed.check.max_excess == pytest.approx(brute_force_excess(fixed.solution), abs=1e-6)
+
+
+def test_backoff_tightens_the_nlp_rows_not_the_dense_check():
+    # the disc row is active at the solution: without a backoff it touches the bound at a node,
+    # with one it keeps the backoff there; the metrics and the dense check measure the bound itself
+    mesh, backoff = jt.Mesh.single(8), 0.05
+    plain = jt.solve(planar_problem(), mesh, straight_guess())
+    backed = jt.solve(planar_problem(path_backoff=backoff), mesh, straight_guess())
+    assert plain.success and backed.success
+    lower, upper = backed.problem.nlp_path_bounds
+    assert lower.tolist() == [backoff] and upper.tolist() == [np.inf]
+
+    def node_rows(solution):
+        return -path_excess(solution.problem, np.concatenate([solution.states, solution.controls], axis=1))
+
+    assert node_rows(plain).min() == pytest.approx(0.0, abs=1e-7)
+    assert node_rows(backed).min() == pytest.approx(backoff, abs=1e-7)
+    assert backed.metrics.path_violation == 0.0
+    for solution in (plain, backed):
+        assert jt.dense_check(solution).max_excess == pytest.approx(brute_force_excess(solution), abs=1e-6)
+    # the same bulge between the nodes, measured from the bound: the backoff is the margin it gains
+    assert brute_force_excess(backed) < brute_force_excess(plain) - 0.5 * backoff
 
 
 def test_required_rows_fall_on_nodes_or_between_them():

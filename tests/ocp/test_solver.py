@@ -127,6 +127,10 @@ def test_guess_from_arrays_is_interpolated_onto_the_mesh():
     assert sol.success and sol.guess_label == "arrays"
 
 
+#: one path row, the position
+ROW = lambda x, u, p: x[:1]  # noqa: E731
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -135,6 +139,10 @@ def test_guess_from_arrays_is_interpolated_onto_the_mesh():
         (dict(tf_bounds=(2.0, 1.0)), "tf_bounds"),
         (dict(state_upper=[0.5, np.inf]), "final_state lies outside its bounds"),
         (dict(state_scale=[0.0, 1.0]), "state_scale must be finite and positive"),
+        (dict(path_constraints=ROW, path_backoff=-0.1), "path_backoff must be finite, >= 0"),
+        (dict(path_constraints=ROW, path_backoff=np.inf), "path_backoff must be finite, >= 0"),
+        (dict(path_constraints=ROW, path_backoff=[0.1, 0.1]), "path_backoff must have 1 entries"),
+        (dict(path_constraints=ROW, path_upper=0.1, path_backoff=0.06), "keep path_lower \\+ backoff <= path_upper"),
     ],
 )
 def test_bad_problem_definitions_raise(kwargs, message):

@@ -11,7 +11,8 @@ import pytest
 import jaxtraj as jt
 from jaxtraj.ocp import RefinementSettings, dense_times
 from jaxtraj.planning import plan
-from jaxtraj.uav import clearance, keep_out_excess, smooth_box_distance, uav_problem
+from jaxtraj.uav import CLEARANCE_TOLERANCE, clearance, keep_out_excess, smooth_box_distance, uav_problem
+from jaxtraj.uav import _problem as uav
 from jaxtraj.worlds import boxes, data_dir, load_world, world_from_dict
 
 WORLDS_3D = ["forest", "orchard", "random_spheres"]
@@ -118,6 +119,29 @@ def test_endpoint_rule_relaxes_only_cells_next_to_the_endpoints():
         for e in ends.values():
             x = np.concatenate([e, np.zeros(3), [1, 0, 0, 0], np.zeros(3)])
             assert np.asarray(problem.path_constraints(jnp.asarray(x), jnp.zeros(4), problem.params)).min() >= 0
+
+
+@pytest.mark.parametrize("name", WORLDS_3D)
+def test_backoff_keeps_the_endpoints_feasible_and_relaxes_nothing_else(name):
+    world = load_world(name)
+    problem = uav_problem(world)
+    backoff = problem.path_backoff
+    # every box the endpoints clear by the backoff gets all of it; a relaxed box, whose row the
+    # endpoint touches, gets none; and both fixed endpoints satisfy the tightened rows
+    ends = []
+    for e in (world.start, world.goal):
+        x = np.concatenate([e, np.zeros(3), [1, 0, 0, 0], np.zeros(3)])
+        ends.append(np.asarray(problem.path_constraints(jnp.asarray(x), jnp.zeros(4), problem.params)))
+    slack = np.minimum(*ends)
+    lower, _ = problem.nlp_path_bounds
+    assert np.all(slack >= lower - 1e-15)
+    np.testing.assert_array_equal(backoff[slack >= uav.BOX_BACKOFF], uav.BOX_BACKOFF)
+    assert np.all(backoff[world.boxes.relaxed] == 0.0)
+    assert uav.BOX_BACKOFF == CLEARANCE_TOLERANCE
+    # the dense check measures the required distance itself: the rows' bounds are not moved
+    assert np.all(problem.path_lower == 0.0)
+    # 2D keeps the paper's rows exactly
+    assert np.all(uav_problem(load_world("random_columns")).path_backoff == 0.0)
 
 
 def test_random_spheres_obstacles_block_the_planner():
