@@ -25,7 +25,9 @@ converges near that start, where the outcome from one start can turn on a roundi
     python bench/bench_vs_casadi.py [--repeats 3] [--time-limit 60] [--guess simple --perturb 4]
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
+
+import jaxtraj as jt  # first, as `jaxtraj plan` does: it pins NumPy's BLAS kernels and threads
 
 import argparse
 import os
@@ -41,7 +43,6 @@ try:
 except ImportError:  # pragma: no cover
     sys.exit("bench_vs_casadi needs CasADi: pip install -e '.[bench]'")
 
-import jaxtraj as jt
 from jaxtraj.ocp import DEFAULT_OPTIONS, build_nlp, initial_point, run_ipopt
 
 CASES = [("psm", 1, 15), ("psm", 1, 30), ("psm", 1, 60), ("psem", 4, 15), ("psem", 8, 15)]

@@ -14,7 +14,9 @@ clock, it ends a plan at the same iterate on every machine, so the stop column d
 depend on the machine's speed (:class:`~jaxtraj.ocp.RefinementSettings` ``ipopt_budget``).
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
+
+import jaxtraj as jt  # first, as `jaxtraj plan` does: it pins NumPy's BLAS kernels and threads
 
 import argparse
 import platform
@@ -23,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-import jaxtraj as jt
 from jaxtraj.ocp import RefinementSettings, dense_times, method_named
 from jaxtraj.worlds import load_world
 
