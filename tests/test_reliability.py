@@ -497,6 +497,8 @@ def test_ctrl_c_during_refinement_stops_promptly_and_writes_what_was_finished(tm
     out = tmp_path / "r.json"
     proc = _start_plan(tmp_path, "--json", str(out))
     first = proc.stdout.readline()  # the first refinement iteration's line: IPOPT is on the next mesh
+    while first.startswith("  ipopt iteration"):  # the 10 s heartbeat, where compiling took that long
+        first = proc.stdout.readline()
     assert first.startswith("[ 1]"), first
     sent = time.perf_counter()
     proc.send_signal(signal.SIGINT)
