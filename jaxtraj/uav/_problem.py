@@ -202,7 +202,7 @@ def uav_problem(
     if world.boxes is None:
         params["obstacle_centres"] = jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension)
         params["keep_out_radius"] = jnp.asarray(world.keep_out_radius)
-        rows, n_obs = _obstacle_constraints, len(world.obstacle_centres)
+        rows, n_obs, backoff = _obstacle_constraints, len(world.obstacle_centres), None
     else:
         box_params, backoff = _box_params(world.boxes, [world.start, world.goal])
         params.update(box_params)
@@ -217,12 +217,12 @@ def uav_problem(
         path = _with_norm(rows) if n_obs else _norm_constraint
         path_lower = np.concatenate([np.zeros(n_obs), [0.0]])
         path_upper = np.concatenate([np.full(n_obs, np.inf), [0.0]])
-        path_backoff = None if world.boxes is None else np.concatenate([backoff, [0.0]])
+        path_backoff = None if backoff is None else np.concatenate([backoff, [0.0]])
     else:
         path = rows if n_obs else None
         path_lower = np.zeros(n_obs) if n_obs else None
         path_upper = None
-        path_backoff = None if world.boxes is None else backoff
+        path_backoff = backoff
     return OCP(
         dynamics=quadrotor.dynamics,
         running_cost=running_cost,

@@ -11,7 +11,7 @@ import pytest
 import jaxtraj as jt
 from jaxtraj.ocp import RefinementSettings, dense_times
 from jaxtraj.planning import plan
-from jaxtraj.uav import CLEARANCE_TOLERANCE, clearance, keep_out_excess, smooth_box_distance, uav_problem
+from jaxtraj.uav import CLEARANCE_TOLERANCE, clearance, keep_out_excess, quadrotor, smooth_box_distance, uav_problem
 from jaxtraj.uav import _problem as uav
 from jaxtraj.worlds import boxes, data_dir, load_world, world_from_dict
 
@@ -23,6 +23,12 @@ def brute_distance(points, world):
     centres = world.obstacle_centres
     q = np.abs(points[:, None, :] - centres[None]) - world.cell_size / 2
     return np.linalg.norm(np.maximum(q, 0.0), axis=2)
+
+
+def hover_rows(problem, position):
+    """The problem's box rows at a hover at ``position`` (the fixed endpoints' state), ``(n,)``."""
+    x = jnp.asarray(quadrotor.hover_state(position))
+    return np.asarray(problem.path_constraints(x, jnp.zeros(4), problem.params))
 
 
 def cell_of_box(world):
@@ -117,8 +123,7 @@ def test_endpoint_rule_relaxes_only_cells_next_to_the_endpoints():
         assert np.all(b.required[~b.relaxed] == r)
         problem = uav_problem(world)  # not refused: the fixed endpoints satisfy every row
         for e in ends.values():
-            x = np.concatenate([e, np.zeros(3), [1, 0, 0, 0], np.zeros(3)])
-            assert np.asarray(problem.path_constraints(jnp.asarray(x), jnp.zeros(4), problem.params)).min() >= 0
+            assert hover_rows(problem, e).min() >= 0
 
 
 @pytest.mark.parametrize("name", WORLDS_3D)
@@ -128,11 +133,7 @@ def test_backoff_keeps_the_endpoints_feasible_and_relaxes_nothing_else(name):
     backoff = problem.path_backoff
     # every box the endpoints clear by the backoff gets all of it; a relaxed box, whose row the
     # endpoint touches, gets none; and both fixed endpoints satisfy the tightened rows
-    ends = []
-    for e in (world.start, world.goal):
-        x = np.concatenate([e, np.zeros(3), [1, 0, 0, 0], np.zeros(3)])
-        ends.append(np.asarray(problem.path_constraints(jnp.asarray(x), jnp.zeros(4), problem.params)))
-    slack = np.minimum(*ends)
+    slack = np.minimum(hover_rows(problem, world.start), hover_rows(problem, world.goal))
     lower, _ = problem.nlp_path_bounds
     assert np.all(slack >= lower - 1e-15)
     np.testing.assert_array_equal(backoff[slack >= uav.BOX_BACKOFF], uav.BOX_BACKOFF)
