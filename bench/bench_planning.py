@@ -8,7 +8,9 @@ disk cache), and the vertex expansions.
     python bench/bench_planning.py [--repeats 5]
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
+
+from jaxtraj.planning import GridMap, astar, lazy_theta_star, plan  # first: jaxtraj pins NumPy's BLAS kernels
 
 import argparse
 import platform
@@ -17,7 +19,6 @@ import time
 
 import numpy as np
 
-from jaxtraj.planning import GridMap, astar, lazy_theta_star, plan
 from jaxtraj.worlds import available_worlds, load_world
 
 

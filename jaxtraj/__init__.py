@@ -15,12 +15,22 @@ not wait for JAX (about 2 s).
 
 import os as _os
 import sys as _sys
+import warnings as _warnings
 from typing import TYPE_CHECKING
 
-from ._floating_point import pin_floating_point
+from ._floating_point import FloatingPointWarning as _FloatingPointWarning
+from ._floating_point import loaded_too_early as _loaded_too_early
+from ._floating_point import pin_floating_point as _pin_floating_point
 from ._lazy import lazy_exports
 
-pin_floating_point()
+_late = _loaded_too_early(_pin_floating_point())
+if _late:
+    _warnings.warn(
+        f"jaxtraj was imported after {', '.join(_late)}: their OpenBLAS keeps this CPU's own kernels and threads, so "
+        "iteration paths can differ from `jaxtraj plan`'s; import jaxtraj first (JAXTRAJ_NATIVE_FP=1: keep them)",
+        _FloatingPointWarning,
+        stacklevel=2,
+    )
 _os.environ["JAX_ENABLE_X64"] = "1"
 if "jax" in _sys.modules:
     _sys.modules["jax"].config.update("jax_enable_x64", True)

@@ -28,17 +28,33 @@ This does not make a fragile solve robust (the refinement loop's aids do that, s
 second CPU type was available). It has no
 effect on a library already loaded when jaxtraj is imported (import jaxtraj before NumPy or JAX
 to pin those too), nor on non-x86 CPUs. ``JAXTRAJ_NATIVE_FP=1`` keeps each library's own choice.
+
+**Imported too late.** OpenBLAS reads its variables when it loads, at the import of NumPy,
+``scipy.linalg`` or cyipopt; a library loaded before jaxtraj keeps the CPU's own kernels and
+thread count. That changes results, not only their last digits: a script that imported NumPy
+first planned forest (PSM, position guess) in 381 IPOPT iterations, against 365 for
+``jaxtraj plan``, each repeatable. So importing jaxtraj then says so, once, with a
+:class:`FloatingPointWarning` naming the libraries (:func:`loaded_too_early`). XLA reads
+``XLA_FLAGS`` later, when it starts its CPU backend at the first computation, so JAX imported
+first is pinned still.
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import sys
 
-__all__ = ["pin_floating_point", "PINNED"]
+__all__ = ["FloatingPointWarning", "loaded_too_early", "pin_floating_point", "PINNED"]
 
 #: what :func:`pin_floating_point` sets (variable -> value)
 PINNED = {"OPENBLAS_CORETYPE": "Haswell", "XLA_FLAGS": "--xla_cpu_max_isa=AVX2", "OPENBLAS_NUM_THREADS": "1"}
+#: modules whose import loads an OpenBLAS, which reads ``OPENBLAS_*`` then and never again
+LOADS_OPENBLAS = ("numpy", "scipy.linalg", "cyipopt")
+
+
+class FloatingPointWarning(UserWarning):
+    """jaxtraj was imported after a library whose kernels it pins; that library keeps its own."""
 
 
 def _cpu_flags() -> set[str]:
@@ -68,3 +84,11 @@ def pin_floating_point(environ=os.environ) -> dict[str, str]:
     if "xla_cpu_max_isa" not in flags:
         environ["XLA_FLAGS"] = done["XLA_FLAGS"] = (flags + " " + PINNED["XLA_FLAGS"]).strip()
     return done
+
+
+def loaded_too_early(done: dict[str, str], modules=sys.modules) -> list[str]:
+    """The modules of :data:`LOADS_OPENBLAS` already in ``modules`` when the ``OPENBLAS_*``
+    variables of ``done`` (what :func:`pin_floating_point` just set) were set: they did not see them."""
+    if not any(key.startswith("OPENBLAS_") for key in done):
+        return []
+    return [name for name in LOADS_OPENBLAS if name in modules]

@@ -26,5 +26,7 @@ def test_notebook_runs(path, tmp_path):
     ).execute()
     errors = [o for c in notebook.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors
+    streams = "".join(o.get("text", "") for c in notebook.cells if c.cell_type == "code" for o in c.outputs)
+    assert "FloatingPointWarning" not in streams  # jaxtraj imported first: NumPy's BLAS is pinned
     images = [o for c in notebook.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {})]
     assert len(images) >= 2  # the figures were produced
