@@ -7,11 +7,13 @@ final NLP (node + check rows) against the world's boxes and cells, and two clear
 samples per node interval: against each box's requirement (the stop rule's, 0 at a relaxed
 endpoint) and the physical one (distance to the nearest occupied cell minus the UAV radius).
 
-    python bench/bench_worlds_3d.py [--time-limit 60] [--ipopt-budget N] [--out bench/results/worlds_3d.md]
+    python bench/bench_worlds_3d.py [--time-limit 60] [--ipopt-budget N] [--no-dual-warm-start]
+                                    [--out bench/results/worlds_3d.md]
 
 ``--ipopt-budget`` caps each plan's IPOPT iterations (summed over its solves): unlike the wall
 clock, it ends a plan at the same iterate on every machine, so the stop column does not
 depend on the machine's speed (:class:`~jaxtraj.ocp.RefinementSettings` ``ipopt_budget``).
+``--no-dual-warm-start`` starts every solve from the previous trajectory alone (``dual_warm_start``).
 """
 
 from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
@@ -42,10 +44,12 @@ def physical_clearance(world, points: np.ndarray) -> float:
     return best - world.safe_radius
 
 
-def run(name: str, method: str, guess: str, time_limit: float, ipopt_budget: int | None = None) -> dict:
+def run(
+    name: str, method: str, guess: str, time_limit: float, ipopt_budget: int | None = None, duals: bool = True
+) -> dict:
     world = load_world(name)
     start = time.perf_counter()
-    settings = RefinementSettings(time_limit_s=time_limit, ipopt_budget=ipopt_budget)
+    settings = RefinementSettings(time_limit_s=time_limit, ipopt_budget=ipopt_budget, dual_warm_start=duals)
     result = jt.plan_trajectory(world, method=method_named(method), guess=guess, settings=settings)
     wall = time.perf_counter() - start
     sol, history = result.solution, result.refinement.history
@@ -91,6 +95,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per plan (default 60)")
     parser.add_argument("--ipopt-budget", type=int, default=None, help="IPOPT iterations per plan (default: none)")
+    parser.add_argument("--no-dual-warm-start", action="store_true", help="warm-start the primal only")
     parser.add_argument("--worlds", nargs="+", default=list(WORLDS))
     parser.add_argument("--out", type=Path, default=None, help="write the markdown table here")
     args = parser.parse_args()
@@ -99,7 +104,7 @@ def main() -> None:
     for name in args.worlds:
         for method in METHODS:
             for guess in GUESSES:
-                rows.append(run(name, method, guess, args.time_limit, args.ipopt_budget))
+                rows.append(run(name, method, guess, args.time_limit, args.ipopt_budget, not args.no_dual_warm_start))
                 print(markdown(rows[-1:]).splitlines()[-1], flush=True)
     text = markdown(rows)
     cpu = platform.processor() or platform.machine()
@@ -108,6 +113,7 @@ def main() -> None:
         models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if "model name" in line]
         cpu = f"{len(models)}-core {models[0]} ({platform.machine()})" if models else cpu
     budget = "" if args.ipopt_budget is None else f", IPOPT budget {args.ipopt_budget} iterations"
+    budget += ", dual warm start off" if args.no_dual_warm_start else ""
     ok = sum(r["ok"] for r in rows)
     footer = f"\n\n{ok}/{len(rows)} ok; time limit {args.time_limit:g} s{budget} per plan; {cpu}.\n"
     print(text + footer)
