@@ -49,7 +49,9 @@ def _vector(name: str, value, size: int, fill: float, *, nan_ok: bool = False) -
     return arr
 
 
-def _count(name: str, value, minimum: int) -> int:
+def integer_at_least(name: str, value, minimum: int) -> int:
+    """``value`` as an ``int``, or a one-line ``ValueError`` unless it is an integer >= ``minimum``
+    (a ``bool`` or a float is not)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
@@ -131,7 +133,7 @@ class OCP:
     n_path: int = field(init=False)
 
     def __post_init__(self) -> None:
-        nx, nu = _count("n_states", self.n_states, 1), _count("n_controls", self.n_controls, 0)
+        nx, nu = integer_at_least("n_states", self.n_states, 1), integer_at_least("n_controls", self.n_controls, 0)
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
         set_("n_states", nx)
         set_("n_controls", nu)
@@ -186,10 +188,7 @@ class OCP:
         if not margin > 0.0:
             raise ValueError(f"path_margin must be positive, got {self.path_margin!r}")
         set_("path_margin", margin)
-        checks = self.interval_checks
-        if isinstance(checks, bool) or not isinstance(checks, (int, np.integer)) or checks < 0:
-            raise ValueError(f"interval_checks must be a non-negative integer, got {checks!r}")
-        set_("interval_checks", int(checks))
+        set_("interval_checks", integer_at_least("interval_checks", self.interval_checks, 0))
 
         x0, u0 = jnp.zeros(nx), jnp.zeros(nu)
         out = jax.eval_shape(self.dynamics, x0, u0, self.params)

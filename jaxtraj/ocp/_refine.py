@@ -60,6 +60,7 @@ ended ok in 4 solves.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -73,7 +74,7 @@ from ._error import SIMPSON_INTERVALS, ErrorReport, discretisation_error
 from ._guess import Guess, resolve_guess
 from ._ipopt import DEFAULT_OPTIONS, IpoptIterate
 from ._mesh import Mesh
-from ._problem import OCP
+from ._problem import OCP, integer_at_least
 from ._results import StopReason
 from ._rules import PSEM, MeshRule, check_method
 from ._solution import Solution
@@ -143,23 +144,32 @@ class RefinementSettings:
     dual_warm_start: bool = True
 
     def __post_init__(self) -> None:
+        for name in ("tolerance", "time_limit_s", "path_tolerance", "check_margin", "row_margin"):
+            value = getattr(self, name)
+            if not (value is None and name == "row_margin") and (
+                isinstance(value, bool) or not isinstance(value, numbers.Real)
+            ):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+        for name in ("check_points", "dual_warm_start"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise ValueError(f"tolerance must be finite and positive, got {self.tolerance}")
-        if not 3 <= self.min_points <= self.max_points:
+        low = integer_at_least("min_points", self.min_points, 3)
+        if low > integer_at_least("max_points", self.max_points, 3):
             raise ValueError(f"need 3 <= min_points <= max_points, got {self.min_points}, {self.max_points}")
-        if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        integer_at_least("max_iterations", self.max_iterations, 1)
         if not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
-        if self.ipopt_budget is not None and (int(self.ipopt_budget) != self.ipopt_budget or self.ipopt_budget < 1):
-            raise ValueError(f"ipopt_budget must be a positive integer or None, got {self.ipopt_budget!r}")
-        if self.dense_per_interval < 2:
-            raise ValueError(f"dense_per_interval must be >= 2, got {self.dense_per_interval}")
+        if self.ipopt_budget is not None:
+            integer_at_least("ipopt_budget", self.ipopt_budget, 1)
+        if integer_at_least("n_simpson", self.n_simpson, 2) % 2:
+            raise ValueError(f"n_simpson must be even (Simpson's rule), got {self.n_simpson}")
+        integer_at_least("dense_per_interval", self.dense_per_interval, 2)
         if not (math.isfinite(self.path_tolerance) and self.path_tolerance > 0):
             raise ValueError(f"path_tolerance must be finite and positive, got {self.path_tolerance}")
-        checks = self.interval_checks
-        if checks is not None and (isinstance(checks, bool) or int(checks) != checks or checks < 0):
-            raise ValueError(f"interval_checks must be a non-negative integer, got {self.interval_checks!r}")
+        if self.interval_checks is not None:
+            integer_at_least("interval_checks", self.interval_checks, 0)
         if not self.check_margin > 0:
             raise ValueError(f"check_margin must be positive, got {self.check_margin}")
         if self.row_margin is not None and not self.row_margin > 0:

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 from dataclasses import replace
 
 import jax.numpy as jnp
@@ -208,8 +209,35 @@ def test_ipopt_budget_caps_the_loop_at_the_same_iterate(simple2):
         assert sum(r.nlp_iterations for r in result.refinement.history) == 60
     a, b = (r.solution for r in runs)
     assert np.array_equal(a.states, b.states) and a.objective == b.objective
-    with pytest.raises(ValueError, match="ipopt_budget must be a positive integer"):
+    with pytest.raises(ValueError, match="ipopt_budget must be an integer >= 1"):
         RefinementSettings(ipopt_budget=0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"max_iterations": 2.5}, "max_iterations must be an integer >= 1, got 2.5"),
+        ({"min_points": 3.5}, "min_points must be an integer >= 3"),
+        ({"max_points": "a"}, "max_points must be an integer >= 3, got 'a'"),
+        ({"min_points": 20, "max_points": 16}, "need 3 <= min_points <= max_points"),
+        ({"n_simpson": 3}, "n_simpson must be even"),
+        ({"n_simpson": 2.0}, "n_simpson must be an integer >= 2"),
+        ({"dense_per_interval": 10.5}, "dense_per_interval must be an integer >= 2"),
+        ({"interval_checks": 2.0}, "interval_checks must be an integer >= 0"),
+        ({"ipopt_budget": 5.0}, "ipopt_budget must be an integer >= 1"),
+        ({"tolerance": "x"}, "tolerance must be a number, got 'x'"),
+        ({"time_limit_s": True}, "time_limit_s must be a number"),
+        ({"row_margin": "a"}, "row_margin must be a number"),
+        ({"check_points": "no"}, "check_points must be True or False, got 'no'"),
+        ({"dual_warm_start": None}, "dual_warm_start must be True or False"),
+    ],
+)
+def test_bad_refinement_settings_are_refused_in_one_line(kwargs, message):
+    """Each field is checked for its type as well as its range: a float where a count belongs
+    would have failed at the loop's first ``range`` (a traceback), and a string for a flag would
+    have been taken as true."""
+    with pytest.raises(ValueError, match=re.escape(message)):
+        RefinementSettings(**kwargs)
 
 
 def test_bad_pipeline_arguments(simple2):
