@@ -146,9 +146,9 @@ class RefinementSettings:
     def __post_init__(self) -> None:
         for name in ("tolerance", "time_limit_s", "path_tolerance", "check_margin", "row_margin"):
             value = getattr(self, name)
-            if not (value is None and name == "row_margin") and (
-                isinstance(value, bool) or not isinstance(value, numbers.Real)
-            ):
+            if name == "row_margin" and value is None:
+                continue  # the problem's own path_margin
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"{name} must be a number, got {value!r}")
         for name in ("check_points", "dual_warm_start"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
