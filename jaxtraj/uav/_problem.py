@@ -39,6 +39,23 @@ Where we differ from the paper's literal NLP, and why:
   tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is ``d = R - c``. So in 2D and 3D the
   refinement loop's default path tolerance of 1e-3 (constraint units) means "clearance >= -1 mm"
   (:mod:`jaxtraj.ocp._refine`).
+* **One row for many boxes (3D).** A row per box at every node and check point makes the
+  NLP's inequality count the product of points and boxes (forest's first solve: 57 points x 102
+  boxes = 5814 rows), and IPOPT's time per iteration grows with it, about 25 us per row, each
+  bringing a slack and a multiplier into the KKT system (that solve: 0.148 s per iteration with
+  5814 rows, 0.060 s with 1751). The boxes therefore share one row, the smooth minimum of their
+  excesses ``e_o = D_o - R_o``: ``m(e) = -eps log sum_o exp(-e_o / eps)``, ``eps`` =
+  :data:`~jaxtraj.worlds.boxes.SMOOTHING_M`. It never exceeds ``min_o e_o`` and is at most
+  ``eps log n`` below it (where ``n`` boxes are equally near; ``eps log 2`` = 0.7 mm between
+  two trunks), so a satisfied row keeps every box's distance and costs at most that much of a
+  gap; away from ties it is the nearest box's row. Like a box row it reads the position alone
+  (3 Jacobian entries, a 3 x 3 Hessian block per point). A box that an endpoint is about as near
+  to as its row allows (``e_o < BOX_BACKOFF + eps log n`` there: the relaxed boxes, whose excess
+  is 0 at their endpoint, and any box about as close) keeps a row of its own, so the shared row
+  is at least :data:`BOX_BACKOFF` at both fixed endpoints. Forest's first solve then has 342
+  rows and takes 0.026 s per IPOPT iteration. The twelve 3D plans, run side by side with a row
+  per box: 0.65x the time in all (median plan 53 s against 98 s), 3985 IPOPT iterations against
+  3915, all ok (``bench/results/worlds_3d.md``).
 * **Backoff (3D).** The optimiser imposes a row at the nodes and check points only, and the
   interpolant bulges between them; the dense check then fails it by a hair (random_spheres:
   the last solves of a plan hovered at 1.1-1.9 mm of excess, each re-solve's new check row moving
@@ -62,6 +79,8 @@ Where we differ from the paper's literal NLP, and why:
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -146,7 +165,19 @@ def smooth_box_distance(position, centres, halves, smoothing=boxes.SMOOTHING_M):
 
 
 def _box_constraints(x, u, p):
-    return smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+    """A 3D world's rows, ``(1 + n_own,)`` (m): the smooth minimum over the shared boxes of
+    ``D_o - R_o`` (module docstring, "One row for many boxes"), then ``D_o - R_o`` of each box
+    with a row of its own (``p["box_own"]``)."""
+    excess = smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+    eps = p["box_smoothing"]
+    shared = -eps * jax.nn.logsumexp(-excess / eps, b=p["box_shared"])
+    return jnp.concatenate([shared[None], excess[p["box_own"]]])
+
+
+def _own_box_constraints(x, u, p):
+    """A 3D world's rows where every box has a row of its own, ``(n_own,)`` (m)."""
+    excess = smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+    return excess[p["box_own"]]
 
 
 def _norm_constraint(x, u, p):
@@ -204,9 +235,9 @@ def uav_problem(
         params["keep_out_radius"] = jnp.asarray(world.keep_out_radius)
         rows, n_obs, backoff = _obstacle_constraints, len(world.obstacle_centres), None
     else:
-        box_params, backoff = _box_params(world.boxes, [world.start, world.goal])
+        box_params, backoff, rows = _box_params(world.boxes, [world.start, world.goal])
         params.update(box_params)
-        rows, n_obs = _box_constraints, len(world.boxes)
+        n_obs = len(backoff)
     vmax = model.velocity_max
     tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
     q_upper = 1.0 if literal_quaternion_norm else np.inf
@@ -251,22 +282,36 @@ def uav_problem(
     )
 
 
-def _box_params(obstacles: boxes.Boxes, endpoints) -> tuple[dict, np.ndarray]:
-    """The box rows' parameters (centres, half-extents, smoothing, and each box's row radius
-    ``min(required + SMOOTHING_BOUND, D(start), D(goal))``, so the fixed endpoints satisfy their
-    rows; a relaxed box: the endpoint's own smooth distance) and each row's backoff ``(n,)`` (m):
-    :data:`BOX_BACKOFF`, but at most the endpoints' slack ``D(endpoint) - radius``, so they
-    satisfy the tightened rows too (a relaxed box: 0)."""
+def _box_params(obstacles: boxes.Boxes, endpoints) -> tuple[dict, np.ndarray, Callable]:
+    """The box rows' parameters, each row's backoff ``(1 + n_own,)`` (m), and the row function
+    (:func:`_box_constraints`; :func:`_own_box_constraints`, ``(n_own,)``, if every box has a row
+    of its own).
+
+    Each box's row radius is ``R_o = min(required + SMOOTHING_BOUND, D_o(start), D_o(goal))``, so
+    the fixed endpoints satisfy its row (a relaxed box: the endpoint's own smooth distance). A box
+    gets a row of its own where an endpoint's excess ``D_o - R_o`` over it is below
+    ``BOX_BACKOFF + eps log(n)`` (the relaxed boxes, whose excess there is 0, and any box about
+    as close); the others share the smooth-minimum row, which at both endpoints is then at least
+    ``BOX_BACKOFF``, so that row gets all of the backoff. An own row's backoff is
+    :data:`BOX_BACKOFF`, but at most the endpoints' slack ``D_o - R_o``, so they satisfy the
+    tightened rows too (a relaxed box: 0)."""
     centres, halves = jnp.asarray(obstacles.centres), jnp.asarray(obstacles.halves)
     own = np.minimum(*[np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints])
     radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, own)
+    slack = own - radius
+    alone = slack < BOX_BACKOFF + boxes.SMOOTHING_M * np.log(max(len(obstacles), 1))
     params = {
         "box_centres": centres,
         "box_halves": halves,
         "box_radius": jnp.asarray(radius),
         "box_smoothing": jnp.asarray(boxes.SMOOTHING_M),
+        "box_shared": jnp.asarray((~alone).astype(float)),
+        "box_own": jnp.asarray(np.flatnonzero(alone), dtype=jnp.int32),
     }
-    return params, np.clip(own - radius, 0.0, BOX_BACKOFF)
+    backoff = np.clip(slack[alone], 0.0, BOX_BACKOFF)
+    if alone.all():
+        return params, backoff, _own_box_constraints
+    return params, np.concatenate([[BOX_BACKOFF], backoff]), _box_constraints
 
 
 def clearance(world: World, positions) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import replace
 
 import jax
 import jax.numpy as jnp
@@ -131,18 +132,104 @@ def test_backoff_keeps_the_endpoints_feasible_and_relaxes_nothing_else(name):
     world = load_world(name)
     problem = uav_problem(world)
     backoff = problem.path_backoff
-    # every box the endpoints clear by the backoff gets all of it; a relaxed box, whose row the
+    # every row the endpoints clear by the backoff gets all of it; a relaxed box, whose row the
     # endpoint touches, gets none; and both fixed endpoints satisfy the tightened rows
     slack = np.minimum(hover_rows(problem, world.start), hover_rows(problem, world.goal))
     lower, _ = problem.nlp_path_bounds
     assert np.all(slack >= lower - 1e-15)
     np.testing.assert_array_equal(backoff[slack >= uav.BOX_BACKOFF], uav.BOX_BACKOFF)
-    assert np.all(backoff[world.boxes.relaxed] == 0.0)
+    own = np.asarray(problem.params["box_own"])
+    assert backoff[0] == uav.BOX_BACKOFF  # the shared row, whatever the endpoints
+    assert np.all(backoff[1:][world.boxes.relaxed[own]] == 0.0)
     assert uav.BOX_BACKOFF == CLEARANCE_TOLERANCE
     # the dense check measures the required distance itself: the rows' bounds are not moved
     assert np.all(problem.path_lower == 0.0)
     # 2D keeps the paper's rows exactly
     assert np.all(uav_problem(load_world("random_columns")).path_backoff == 0.0)
+
+
+def box_excess(problem, positions):
+    """``D_o - R_o`` of every box at ``positions`` ``(K, 3)``, ``(K, n)`` (m)."""
+    p = problem.params
+    f = jax.vmap(lambda r: smooth_box_distance(r, p["box_centres"], p["box_halves"], p["box_smoothing"]))
+    return np.asarray(f(jnp.asarray(positions))) - np.asarray(p["box_radius"])
+
+
+def near_boxes(world, rng, k):
+    """``k`` positions within about 10 cm of the boxes' surfaces (faces, edges and corners), ``(k, 3)``."""
+    b = world.boxes
+    pick = rng.integers(0, len(b), k)
+    side = np.sign(rng.normal(size=(k, 3))) * (rng.random((k, 3)) < 0.7)
+    return b.centres[pick] + side * b.halves[pick] + rng.uniform(-0.1, 0.1, (k, 3))
+
+
+@pytest.mark.parametrize("name", WORLDS_3D)
+def test_shared_row_is_a_safe_smooth_minimum_of_the_box_rows(name, rng):
+    world = load_world(name)
+    problem = uav_problem(world)
+    own = np.asarray(problem.params["box_own"])
+    assert set(np.flatnonzero(world.boxes.relaxed)) == set(own.tolist())  # shipped worlds: relaxed boxes only
+    assert problem.n_path == 1 + len(own)  # not one row per box
+    positions = near_boxes(world, rng, 4000)
+    x = np.zeros((len(positions), 13))
+    x[:, :3] = positions
+    rows = np.asarray(jax.jit(jax.vmap(lambda xi: problem.path_constraints(xi, jnp.zeros(4), problem.params)))(x))
+    excess = box_excess(problem, positions)
+    shared = np.delete(excess, own, axis=1)
+    nearest = shared.min(axis=1)
+    eps, n = boxes.SMOOTHING_M, shared.shape[1]
+    np.testing.assert_allclose(rows[:, 1:], excess[:, own], rtol=0, atol=1e-14)  # the own rows are the box rows
+    assert np.all(rows[:, 0] <= nearest + 1e-15)  # never above the nearest box's row: satisfied => all are
+    assert np.all(rows[:, 0] >= nearest - eps * math.log(n) - 1e-15)  # and at most eps log n below it
+    second = np.sort(shared, axis=1)[:, 1]
+    alone = second - nearest > 20 * eps  # one box clearly nearest: the row is that box's
+    assert alone.sum() > 1000
+    np.testing.assert_allclose(rows[alone, 0], nearest[alone], atol=n * math.exp(-20) * eps)
+    tie = np.abs(second - nearest) < 0.1 * eps  # two boxes equally near: about eps log 2 below
+    assert np.all(rows[tie, 0] <= nearest[tie] - 0.5 * eps * math.log(2))
+
+
+@pytest.mark.parametrize("name", ["forest", "random_spheres"])
+def test_shared_row_derivatives_match_finite_differences(name, rng):
+    world = load_world(name)
+    problem = uav_problem(world)
+    row = lambda r: problem.path_constraints(jnp.concatenate([r, jnp.zeros(10)]), jnp.zeros(4), problem.params)[0]  # noqa: E731
+    grad, hess = jax.jit(jax.grad(row)), jax.jit(jax.hessian(row))
+    h = 1e-7
+    for r in near_boxes(world, rng, 30):
+        steps = h * np.eye(3)
+        fd_grad = np.array([(row(r + e) - row(r - e)) / (2 * h) for e in steps])
+        fd_hess = np.array([(np.asarray(grad(r + e)) - np.asarray(grad(r - e))) / (2 * h) for e in steps])
+        np.testing.assert_allclose(grad(r), fd_grad, atol=1e-6)
+        np.testing.assert_allclose(hess(r), fd_hess, atol=1e-4 * max(1.0, np.abs(fd_hess).max()))
+
+
+def test_boxes_about_as_close_to_an_endpoint_as_their_radius_get_rows_of_their_own():
+    r = 0.07
+    eps = boxes.SMOOTHING_M
+    start, goal = np.zeros(3), np.array([2.0, 0.0, 0.0])
+    half = np.full(3, 0.05)
+    # face distances from the start: 0.04 (relaxed), r + 3 mm (close, not relaxed), 0.5 (far)
+    gaps = [0.04, r + 3e-3, 0.5]
+    centres = np.array([[0.0, g + 0.05, 0.0] for g in gaps] + [[2.0, -0.6, 0.0]])
+    b = boxes.Boxes(lower_cells=np.zeros((4, 3), int), upper_cells=np.zeros((4, 3), int), centres=centres,
+                    halves=np.tile(half, (4, 1)), required=np.array([0.04, r, r, r]),
+                    relaxed=np.array([True, False, False, False]))  # fmt: skip
+    params, backoff, rows = uav._box_params(b, [start, goal])
+    assert np.asarray(params["box_own"]).tolist() == [0, 1]
+    assert np.asarray(params["box_shared"]).tolist() == [0.0, 0.0, 1.0, 1.0]
+    assert rows is uav._box_constraints
+    own = np.asarray(smooth_box_distance(jnp.asarray(start), jnp.asarray(centres), jnp.asarray(b.halves)))
+    slack = own - np.asarray(params["box_radius"])
+    assert slack[0] == 0 and uav.BOX_BACKOFF < slack[1] < uav.BOX_BACKOFF + eps * math.log(4) < slack[2]
+    np.testing.assert_allclose(backoff, [uav.BOX_BACKOFF, 0.0, uav.BOX_BACKOFF])
+    for end in (start, goal):
+        value = np.asarray(rows(jnp.asarray(quadrotor.hover_state(end)), jnp.zeros(4), params))
+        assert np.all(value >= backoff - 1e-12)  # the endpoints satisfy every tightened row
+    # every box its own row: no shared row at all
+    relaxed_only = replace(b, centres=centres[:1], halves=b.halves[:1], required=b.required[:1], relaxed=b.relaxed[:1])
+    params, backoff, rows = uav._box_params(relaxed_only, [start, goal])
+    assert rows is uav._own_box_constraints and backoff.tolist() == [0.0]
 
 
 def test_random_spheres_obstacles_block_the_planner():
