@@ -164,11 +164,16 @@ def smooth_box_distance(position, centres, halves, smoothing=boxes.SMOOTHING_M):
     return outside - inside
 
 
+def _box_excess(x, p):
+    """``D_o - R_o`` of every box at the position of ``x``, ``(n,)`` (m)."""
+    return smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+
+
 def _box_constraints(x, u, p):
     """A 3D world's rows, ``(1 + n_own,)`` (m): the smooth minimum over the shared boxes of
     ``D_o - R_o`` (module docstring, "One row for many boxes"), then ``D_o - R_o`` of each box
     with a row of its own (``p["box_own"]``)."""
-    excess = smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+    excess = _box_excess(x, p)
     eps = p["box_smoothing"]
     shared = -eps * jax.nn.logsumexp(-excess / eps, b=p["box_shared"])
     return jnp.concatenate([shared[None], excess[p["box_own"]]])
@@ -176,8 +181,7 @@ def _box_constraints(x, u, p):
 
 def _own_box_constraints(x, u, p):
     """A 3D world's rows where every box has a row of its own, ``(n_own,)`` (m)."""
-    excess = smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
-    return excess[p["box_own"]]
+    return _box_excess(x, p)[p["box_own"]]
 
 
 def _norm_constraint(x, u, p):
