@@ -409,8 +409,14 @@ def test_clearance_measures_need_no_all_pairs_arrays(rng):
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 200e6
-    near = centres[np.linalg.norm(centres - walk.mean(axis=0), axis=1) < 600]
-    assert value == pytest.approx(_brute_segment_clearance(walk, near, 0.5), abs=1e-12)
+    # the reference: every centre within 5 of the walk's bounding box, leg by leg in chunks (a
+    # centre outside it is farther than 5 from every leg, and the answer is nearer than that)
+    margin = 5.0
+    box = np.all((centres >= walk.min(axis=0) - margin) & (centres <= walk.max(axis=0) + margin), axis=1)
+    near = centres[box]
+    brute = min(_brute_segment_clearance(walk[i : i + 101], near, 0.5) for i in range(0, len(walk) - 1, 100))
+    assert brute + 0.5 < margin
+    assert value == pytest.approx(brute, abs=1e-12)
 
 
 def test_keep_out_excess_matches_the_sum_over_obstacles(rng):
