@@ -1,17 +1,18 @@
 """The rank of the NLP's equality rows near hover: why the KKT matrix goes singular with segments.
 
-Builds the UAV NLP of ``--world`` on fixed meshes of K x 15 points from the position guess
-(clipped), forms the Jacobian of its equality rows (defects and, for K > 1, the duration ties)
-in the free variables, dense, and takes its singular values. At the guess itself, whose
-attitude is hover (``q = [1, 0, 0, 0]``) and whose rates are zero at every node, and at points
-tilted and spun away from it: ``amp`` is added to ``q_x, q_y, q_z`` and ``10 amp`` rad/s to the
+Builds the UAV NLP of ``--world`` on fixed meshes of K x 15 points from a path guess (``--guess``,
+default the position guess; clipped), forms the Jacobian of its equality rows (defects and, for
+K > 1, the duration ties) in the free variables, dense, and takes its singular values. At the
+guess itself (the position guess's attitude is hover, ``q = [1, 0, 0, 0]``, and its rates are
+zero at every node; the orientation guess tilts and turns), and at points tilted and spun
+away from it: ``amp`` is added to ``q_x, q_y, q_z`` and ``10 amp`` rad/s to the
 body rates at every free node, with normal noise (seeded).
 
 Reported per mesh and amplitude: the rows and free variables, how many singular values lie
 below 1e-9 of the largest (the rank deficiency), the smallest ``K + 1`` ones (the first and
 the last of them), the next one, and the largest.
 
-    python bench/bench_kkt_rank.py [--world random_columns] [--segments 1 3 6 12]
+    python bench/bench_kkt_rank.py [--world random_columns] [--guess position] [--segments 1 3 6 12]
         [--out bench/results/kkt_rank.md]
 """
 
@@ -52,13 +53,14 @@ def away_from_hover(nlp, z_hat: np.ndarray, amp: float, rng: np.random.Generator
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="random_columns")
+    parser.add_argument("--guess", default="position", help="path guess level (default position)")
     parser.add_argument("--segments", type=int, nargs="+", default=[1, 3, 6, 12])
     parser.add_argument("--out", type=Path, default=None, help="Markdown file to write")
     args = parser.parse_args()
     world = jt.load_world(args.world)
     problem = jt.uav_problem(world)
     path = world.cells_to_metres(world.lazy_theta_path_cells)
-    guess = constrain(jt.path_guess(path, world.start, world.goal, level="position"), problem)
+    guess = constrain(jt.path_guess(path, world.start, world.goal, level=args.guess), problem)
     rng = np.random.default_rng(0)
     lines = [
         "| K x 15 | rows x free variables | amp | deficiency | smallest K + 1 singular values | next | largest |",
@@ -79,8 +81,9 @@ def main() -> None:
             )
             print(lines[-1], flush=True)
     head = (
-        f"# Rank of the equality rows near hover ({args.world}, position guess)\n\n"
-        f"`python bench/bench_kkt_rank.py --world {args.world} --segments {' '.join(map(str, args.segments))}`, "
+        f"# Rank of the equality rows near hover ({args.world}, {args.guess} guess)\n\n"
+        f"`python bench/bench_kkt_rank.py --world {args.world} --guess {args.guess} "
+        f"--segments {' '.join(map(str, args.segments))}`, "
         f"{platform.machine()}, Python {sys.version.split()[0]}. `amp`: noise added to `q_x, q_y, q_z` "
         "and 10 x that (rad/s) to the body rates at the free nodes; 0 is the guess itself. "
         "`deficiency`: singular values below 1e-9 of the largest.\n\n"
