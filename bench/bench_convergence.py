@@ -3,13 +3,14 @@
 Each run is the full pipeline (Lazy Theta* path, guess clipped into the bounds, mesh refinement
 to eps_a,max <= 1e-2 and a collision-free dense check, at most 10 iterations) with a wall-clock
 cap per run. ``--no-dual-warm-start`` and ``--interval-checks 0`` switch off the two convergence
-aids of :class:`~jaxtraj.ocp.RefinementSettings`, to measure what each buys. All runs share
+aids of :class:`~jaxtraj.ocp.RefinementSettings`, to measure what each buys; ``--row-margin``
+prunes far path rows as the 3D worlds do (``inf``: every row, the 2D default). All runs share
 one process.
 
 Writes ``<out>/convergence[_<tag>].md`` and ``.csv`` (the :data:`jaxtraj.uav.COLUMNS` plus the
 IPOPT iterations of every refinement step) and prints the Markdown.
 
-    python bench/bench_convergence.py [--worlds simple,walls] [--time-limit 60] [--tag name]
+    python bench/bench_convergence.py [--worlds simple,walls] [--time-limit 60] [--row-margin M] [--tag name]
 """
 
 from __future__ import annotations
@@ -48,12 +49,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=60.0, help="cap per run (s)")
     parser.add_argument("--no-dual-warm-start", action="store_true")
     parser.add_argument("--interval-checks", type=int, default=None, help="default: the problem's own (1 in 2D)")
+    parser.add_argument("--row-margin", type=float, default=None, help="default: the problem's own; inf: every row")
     parser.add_argument("--tag", default="", help="suffix of the output files")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     args = parser.parse_args(argv)
     enable_compilation_cache()
     settings = RefinementSettings(
-        time_limit_s=args.time_limit, dual_warm_start=not args.no_dual_warm_start, interval_checks=args.interval_checks
+        time_limit_s=args.time_limit,
+        dual_warm_start=not args.no_dual_warm_start,
+        interval_checks=args.interval_checks,
+        row_margin=args.row_margin,
     )
 
     def progress(row):
