@@ -29,6 +29,7 @@ import numpy as np
 
 from jaxtraj._output import write_text
 from jaxtraj.ocp import build_nlp, constrain, initial_point
+from jaxtraj.uav import PATH_LEVELS
 
 AMPLITUDES = (0.0, 1e-3, 1e-2, 1e-1)
 
@@ -53,7 +54,7 @@ def away_from_hover(nlp, z_hat: np.ndarray, amp: float, rng: np.random.Generator
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="random_columns")
-    parser.add_argument("--guess", default="position", help="path guess level (default position)")
+    parser.add_argument("--guess", default="position", choices=PATH_LEVELS, help="path guess level (default position)")
     parser.add_argument("--segments", type=int, nargs="+", default=[1, 3, 6, 12])
     parser.add_argument("--out", type=Path, default=None, help="Markdown file to write")
     args = parser.parse_args()
