@@ -92,8 +92,25 @@ def test_hessian_matches_finite_differences_of_lagrangian_gradient(problem, vari
     np.testing.assert_allclose(hess, fd, atol=1e-6 * max(1, np.abs(fd).max()))
 
 
+def _on_nodes(mesh, segments, blocks):
+    """Segment ``segments[i]``'s matrix ``blocks[i]`` ``(rows_i, N_k)`` placed on that segment's
+    columns of the mesh's ``M`` nodes and stacked: ``(sum rows_i, M)``."""
+    out = [np.zeros((len(b), mesh.n_nodes)) for b in blocks]
+    for full, k, block in zip(out, segments, blocks):
+        full[:, mesh.offsets[k] : mesh.offsets[k] + mesh.points[k]] = block
+    return np.concatenate(out) if out else np.zeros((0, mesh.n_nodes))
+
+
+def _interpolation_rows(mesh, places):
+    """The interpolants' weights at ``places`` ``[(segment, tau), ...]`` over the nodes, ``(L, M)``."""
+    return _on_nodes(
+        mesh, [k for k, _ in places], [chebyshev.interpolation_matrix(mesh.points[k], [t]) for k, t in places]
+    )
+
+
 def reference_objective_and_constraints(nlp, z_hat):
-    """An independent, dense, JAX-traceable transcription of the same NLP (for tests only)."""
+    """An independent, dense, JAX-traceable transcription of the same NLP (for tests only): the
+    whole mesh as stacked dense matrices over the nodes, one ``vmap`` per model function."""
     prob, mesh = nlp.problem, nlp.mesh
     nx, nw = prob.n_states, prob.n_states + prob.n_controls
     m = mesh.n_nodes
@@ -108,42 +125,42 @@ def reference_objective_and_constraints(nlp, z_hat):
     tied = not mesh.free_breaks and mesh.n_segments > 1  # durations as variables, tied to t_f by rows
     breaks = theta if mesh.free_breaks else np.cumsum(shares) * theta[-1]
     durations = theta[:-1] if tied else jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
-    defects, objective = [], 0.0
-    for k, (n, off) in enumerate(zip(mesh.points, mesh.offsets)):
-        x, u = w[off : off + n, :nx], w[off : off + n, nx:]
-        f = jax.vmap(prob.dynamics, in_axes=(0, 0, None))(x, u, prob.params)
-        cost = jax.vmap(prob.running_cost, in_axes=(0, 0, None))(x, u, prob.params)
-        defects.append(chebyshev.differentiation_matrix(n) @ x - durations[k] / 2 * f)
-        objective = objective + durations[k] / 2 * chebyshev.clenshaw_curtis_weights(n) @ cost
-    path = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(w[:, :nx], w[:, nx:], prob.params)
-    checks, lifts = [], []
-    for k, tau, r in zip(nlp.checks.segment, nlp.checks.tau, nlp.checks.row):
-        n, off = mesh.points[k], mesh.offsets[k]
-        wc = chebyshev.interpolation_matrix(n, [tau])[0] @ w[off : off + n]
-        wc = wc.at[lifted].set(y[places.index((int(k), float(tau)))])
-        checks.append(prob.path_constraints(wc[:nx], wc[nx:], prob.params)[r])
-    for (k, tau), y_l in zip(places, y):
-        n, off = mesh.points[k], mesh.offsets[k]
-        lifts.append(y_l - (chebyshev.interpolation_matrix(n, [tau])[0] @ w[off : off + n])[lifted])
-    free = mesh.free_breaks and mesh.n_segments > 1
-    order = [durations[k] - 1e-4 * breaks[-1] for k in range(mesh.n_segments)] if free else []
+    # collocation point p = (k, i) reads node offsets[k] + i and segment k's duration
+    point_node = np.concatenate([off + np.arange(n) for n, off in zip(mesh.points, mesh.offsets)])
+    point_segment = np.repeat(np.arange(mesh.n_segments), mesh.points)
+    d_rows = _on_nodes(mesh, range(mesh.n_segments), [chebyshev.differentiation_matrix(n) for n in mesh.points])
+    weights = np.concatenate([chebyshev.clenshaw_curtis_weights(n) for n in mesh.points])
+    x, u = w[:, :nx], w[:, nx:]
+    f = jax.vmap(prob.dynamics, in_axes=(0, 0, None))(x[point_node], u[point_node], prob.params)
+    cost = jax.vmap(prob.running_cost, in_axes=(0, 0, None))(x[point_node], u[point_node], prob.params)
+    half = durations[point_segment] / 2
+    defects = d_rows @ x - half[:, None] * f
+    objective = jnp.sum(half * weights * cost)
+    path = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(x, u, prob.params)
+    located = list(zip(nlp.checks.segment.tolist(), nlp.checks.tau.tolist()))
+    checks = jnp.zeros(0)
+    if located:
+        wc = (
+            (_interpolation_rows(mesh, located) @ w)
+            .at[:, lifted]
+            .set(y[np.asarray([places.index(c) for c in located])])
+        )
+        values = jax.vmap(prob.path_constraints, in_axes=(0, 0, None))(wc[:, :nx], wc[:, nx:], prob.params)
+        checks = values[np.arange(len(located)), np.asarray(nlp.checks.row)]
+    lifts = y - (_interpolation_rows(mesh, places) @ w)[:, lifted]
+    order = jnp.zeros(0)
+    if mesh.free_breaks and mesh.n_segments > 1:
+        order = durations - 1e-4 * breaks[-1]
     if tied:
-        order = [durations[k] - shares[k] * theta[-1] for k in range(mesh.n_segments)]
-    g = jnp.concatenate(
-        [
-            jnp.concatenate(defects).ravel(),
-            path[nlp.node_rows],
-            jnp.array(checks).reshape(-1),
-            jnp.array(lifts).reshape(-1),
-            jnp.array(order).reshape(-1),
-        ]
-    )
+        order = durations - shares * theta[-1]
+    g = jnp.concatenate([defects.ravel(), path[nlp.node_rows], checks, lifts.ravel(), order])
     return objective + prob.time_weight * breaks[-1], g
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng):
     nlp = make_nlp(problem, variant, rng)
+    reference = jax.jit(lambda z: reference_objective_and_constraints(nlp, z))
 
     def constraints(z):
         return reference_objective_and_constraints(nlp, z)[1]
@@ -159,7 +176,7 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng)
     for _ in range(3):
         z = jnp.asarray(random_point(nlp, rng))
         lam = jnp.asarray(rng.standard_normal(nlp.n_constraints))
-        obj, g = reference_objective_and_constraints(nlp, z)
+        obj, g = reference(z)
         nlp_obj, nlp_g = nlp.objective_and_constraints(np.asarray(z))
         np.testing.assert_allclose(nlp_g, g, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(nlp_obj, obj, rtol=1e-12)
