@@ -125,9 +125,7 @@ def reference_objective_and_constraints(nlp, z_hat):
     tied = not mesh.free_breaks and mesh.n_segments > 1  # durations as variables, tied to t_f by rows
     breaks = theta if mesh.free_breaks else np.cumsum(shares) * theta[-1]
     durations = theta[:-1] if tied else jnp.diff(jnp.concatenate([jnp.zeros(1), breaks]))
-    # collocation point p = (k, i) reads node offsets[k] + i and segment k's duration
-    point_node = np.concatenate([off + np.arange(n) for n, off in zip(mesh.points, mesh.offsets)])
-    point_segment = np.repeat(np.arange(mesh.n_segments), mesh.points)
+    point_node, point_segment = mesh.point_node, mesh.point_segment  # collocation point -> node, segment
     d_rows = _on_nodes(mesh, range(mesh.n_segments), [chebyshev.differentiation_matrix(n) for n in mesh.points])
     weights = np.concatenate([chebyshev.clenshaw_curtis_weights(n) for n in mesh.points])
     x, u = w[:, :nx], w[:, nx:]
