@@ -5,6 +5,12 @@ cells, so neighbour lookups need no bounds checks. Cells are flat indices into i
 ``strides`` converts between flat indices and coordinates. Compiled functions are cached
 on disk by numba (``cache=True``).
 
+Their first compile is what a fresh machine waits for, so they stay with scalar loops where
+numba's array features compile slowly: ``np.sort`` of the heuristic's differences and the
+heap's slice copies took 2.5 and 3.7 s of it. Written out by hand, a first plan (random_columns,
+AMD EPYC) compiles in 5.5-5.9 s instead of 12.0-12.6 s, and every world's paths (Lazy Theta* and
+A*, both neighbourhoods, with and without clearance) are the same cells.
+
 Line of sight is the exact supercover of the segment between two cell centres: the
 next boundary crossing on axis ``i`` is at ``t = num_i / (2 size_i)`` and crossings are
 compared as ``num_i * size_j`` vs ``num_j * size_i`` in integers, so ties (passing through
@@ -105,9 +111,10 @@ def _heap_push(keys, vals, g_at_push, n, key, val, gval):
         new_keys = np.empty(2 * n, np.float64)
         new_vals = np.empty(2 * n, np.int64)
         new_g = np.empty(2 * n, np.float64)
-        new_keys[:n] = keys
-        new_vals[:n] = vals
-        new_g[:n] = g_at_push
+        for j in range(n):  # element by element (see above)
+            new_keys[j] = keys[j]
+            new_vals[j] = vals[j]
+            new_g[j] = g_at_push[j]
         keys, vals, g_at_push = new_keys, new_vals, new_g
     i = n
     keys[i] = key
@@ -167,15 +174,19 @@ def _heuristic(a, b, strides, dim, kind, ca, cb):
         for i in range(dim):
             s += float(ca[i] - cb[i]) ** 2
         return math.sqrt(s)
-    d = np.empty(dim, np.float64)
-    for i in range(dim):
-        d[i] = abs(ca[i] - cb[i])
+    # scalars sorted by hand, largest first (see above)
+    d0 = float(abs(ca[0] - cb[0]))
+    d1 = float(abs(ca[1] - cb[1]))
+    d2 = float(abs(ca[2] - cb[2])) if dim == 3 else 0.0
     if kind == 1:
-        return d.sum()
-    d = np.sort(d)[::-1]
-    if dim == 2:
-        return d[0] + (math.sqrt(2.0) - 1.0) * d[1]
-    return d[0] + (math.sqrt(2.0) - 1.0) * d[1] + (math.sqrt(3.0) - math.sqrt(2.0)) * d[2]
+        return d0 + d1 + d2
+    if d0 < d1:
+        d0, d1 = d1, d0
+    if d1 < d2:
+        d1, d2 = d2, d1
+        if d0 < d1:
+            d0, d1 = d1, d0
+    return d0 + (math.sqrt(2.0) - 1.0) * d1 + (math.sqrt(3.0) - math.sqrt(2.0)) * d2
 
 
 @njit(cache=True)
@@ -212,12 +223,12 @@ def search(blocked, strides, dim, start, goal, deltas, costs, required, n_requir
     keys = np.empty(cap, np.float64)
     vals = np.empty(cap, np.int64)
     gpush = np.empty(cap, np.float64)
-    n = 0
     g[start] = 0.0
     parent[start] = start
-    keys, vals, gpush, n = _heap_push(
-        keys, vals, gpush, n, _heuristic(start, goal, strides, dim, heuristic_kind, ca, cb), start, 0.0
-    )
+    # the start is the heap's only entry (placed, not pushed: a push with the literal n = 0 would
+    # compile _heap_push a second time)
+    keys[0], vals[0], gpush[0] = _heuristic(start, goal, strides, dim, heuristic_kind, ca, cb), start, 0.0
+    n = 1
     expansions = 0
     n_moves = deltas.shape[0]
     while n > 0:
