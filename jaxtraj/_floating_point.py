@@ -23,9 +23,12 @@ Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless alrea
   took the same time within the machine's noise with one thread as with two.
 
 This does not make a fragile solve robust (the refinement loop's aids do that, see
-:mod:`jaxtraj.ocp._refine`); it is meant to make a result the same bits on other CPUs of the family
-(verified only on one Intel Xeon, where it changes the iteration path and repeats exactly; no
-second CPU type was available). It has no
+:mod:`jaxtraj.ocp._refine`); it makes a result the same bits on other CPUs of the family.
+Measured on two (``bench/results/cross_cpu/``): the 90-run convergence grid, run on an AMD EPYC
+(AVX-512) with the pins, repeated the grid committed from an Intel Xeon (AVX-512) run for run,
+every refinement step's IPOPT iterations and the criterion to all 17 digits; so did the 12 plans
+of the 3D worlds. With ``JAXTRAJ_NATIVE_FP=1`` on the EPYC, none of the 45 runs of three of those
+worlds was identical (4995 IPOPT iterations against 5154; all still ``ok``). It has no
 effect on a library already loaded when jaxtraj is imported (import jaxtraj before NumPy or JAX
 to pin those too), nor on non-x86 CPUs. ``JAXTRAJ_NATIVE_FP=1`` keeps each library's own choice.
 
