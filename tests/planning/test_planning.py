@@ -12,7 +12,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from jaxtraj.cli import main
-from jaxtraj.planning import GridMap, PlanningError, astar, lazy_theta_star, plan, segment_clearance
+from jaxtraj.planning import GridMap, PlanningError, _kernels, astar, lazy_theta_star, plan, segment_clearance
 from jaxtraj.planning._plan import CLEARANCE_SUBCELLS, _inflated
 from jaxtraj.worlds import available_worlds, boxes, data_dir, load_world, world_from_dict
 
@@ -112,6 +112,22 @@ def test_line_of_sight_through_a_corner_is_blocked():
     blocked3 = np.zeros((3, 3, 3), bool)
     blocked3[1, 1, 0] = True  # shares only the vertex (0.5, 0.5, 0.5) with the segment's path
     assert not GridMap(blocked3).line_of_sight((0, 0, 0), (1, 1, 1))
+
+
+@pytest.mark.parametrize("shape, hood, kind", [((6, 7), 8, 2), ((6, 7), 4, 1), ((4, 5, 3), 26, 2), ((4, 5, 3), 6, 1),
+                                               ((6, 7), 8, 0), ((4, 5, 3), 26, 0)])  # fmt: skip
+def test_heuristics_are_the_free_grid_distances(shape, hood, kind):
+    # octile (kind 2) and Manhattan (kind 1): the exact shortest path on an empty grid, so A*
+    # stays optimal and expands least; Euclidean (kind 0): the straight line
+    graph, index = reference_graph(np.zeros(shape, bool), hood)
+    strides = np.array([int(np.prod(shape[i + 1 :])) for i in range(len(shape))], np.int64)
+    ca, cb = np.empty(len(shape), np.int64), np.empty(len(shape), np.int64)
+    start = (1,) * len(shape)
+    free = dijkstra(graph, indices=index[start])
+    for cell in itertools.product(*map(range, shape)):
+        value = _kernels._heuristic(index[start], index[cell], strides, len(shape), kind, ca, cb)
+        exact = np.linalg.norm(np.subtract(cell, start)) if kind == 0 else free[index[cell]]
+        assert value == pytest.approx(exact, abs=1e-12)
 
 
 # ---- search on the shipped worlds ---------------------------------------------------------------
