@@ -5,7 +5,9 @@ Every cell — guess level (simple, position, velocity, orientation, angular rat
 PSEM; multi pairs with PSEM only) on ``simple2`` and ``random_columns`` — runs the full
 pipeline (Lazy Theta* path, guess, mesh refinement to eps_a,max <= 1e-2, at most 10 iterations)
 with a budget of IPOPT iterations per run (``--ipopt-budget``, summed over the run's solves) and a
-wall-clock cap behind it. The budget ends a run at the same iterate on every machine, so the
+wall-clock cap behind it (600 s: simple2's simple-guess PSM runs spend their budget on meshes
+of up to 229 points, which took 440 s on a 2-core AMD EPYC; a 120 s cap stopped them first there).
+The budget ends a run at the same iterate on every machine, so the
 statuses and the IPOPT iterations summed over the grid do not depend on the machine's speed, as
 they did with the clock alone. A run that spent its budget is reported with status
 ``ipopt_budget``, one the clock stopped with ``time_limit``, a run that raised with
@@ -16,7 +18,7 @@ Writes one Markdown table per world and init, with the paper's values for the sa
 configuration from ``bench/paper_tables.csv``, to ``<out>/guess_levels[_quick].md`` and all
 rows to ``<out>/guess_levels[_quick].csv``; prints the Markdown.
 
-    python bench/bench_guess_levels.py [--quick] [--ipopt-budget 600] [--time-limit 120] [--out bench/results]
+    python bench/bench_guess_levels.py [--quick] [--ipopt-budget 600] [--time-limit 600] [--out bench/results]
 """
 
 from __future__ import annotations
@@ -88,13 +90,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="a representative subset (under a minute)")
     parser.add_argument("--ipopt-budget", type=int, default=600, help="IPOPT iterations per run (default 600)")
     parser.add_argument("--time-limit", type=float, default=None,
-                        help="wall-clock cap per run in s, behind the budget (default 120, quick 20)")  # fmt: skip
+                        help="wall-clock cap per run in s, behind the budget (default 600, quick 20)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=HERE / "results")
     parser.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
     args = parser.parse_args(argv)
     if not args.no_cache:
         enable_compilation_cache()
-    time_limit = args.time_limit or (20.0 if args.quick else 120.0)
+    time_limit = args.time_limit or (20.0 if args.quick else 600.0)
     configs = QUICK if args.quick else paper_grid()
 
     def progress(row):
