@@ -7,9 +7,10 @@ on disk by numba (``cache=True``).
 
 Their first compile is what a fresh machine waits for, so they stay with scalar loops where
 numba's array features compile slowly: ``np.sort`` of the heuristic's differences and the
-heap's slice copies took 2.5 and 3.7 s of it. Written out by hand, a first plan (random_columns,
-AMD EPYC) compiles in 5.5-5.9 s instead of 12.0-12.6 s, and every world's paths (Lazy Theta* and
-A*, both neighbourhoods, with and without clearance) are the same cells.
+heap's slice copies took 2.5 and 3.7 s of it, and a literal heap size compiled a heap function
+twice. Written out by hand, a first plan (random_columns, AMD EPYC) compiles in 4.5-4.9 s instead
+of 12.0-12.6 s, and every world's paths (Lazy Theta* and A*, both neighbourhoods, with and
+without clearance) are the same cells.
 
 Line of sight is the exact supercover of the segment between two cell centres: the
 next boundary crossing on axis ``i`` is at ``t = num_i / (2 size_i)`` and crossings are
@@ -225,10 +226,10 @@ def search(blocked, strides, dim, start, goal, deltas, costs, required, n_requir
     gpush = np.empty(cap, np.float64)
     g[start] = 0.0
     parent[start] = start
-    # the start is the heap's only entry (placed, not pushed: a push with the literal n = 0 would
-    # compile _heap_push a second time)
+    # the start is the heap's only entry, placed rather than pushed, and n is typed int64 from the
+    # start: a literal n (0 or 1) compiles the heap function it first meets a second time
     keys[0], vals[0], gpush[0] = _heuristic(start, goal, strides, dim, heuristic_kind, ca, cb), start, 0.0
-    n = 1
+    n = np.int64(1)
     expansions = 0
     n_moves = deltas.shape[0]
     while n > 0:
