@@ -168,13 +168,10 @@ def _distance(a, b, strides, dim, ca, cb):
 @njit(cache=True)
 def _heuristic(a, b, strides, dim, kind, ca, cb):
     """kind 0: Euclidean; 1: Manhattan (4/6-neighbourhood); 2: octile (8/26-neighbourhood)."""
+    if kind == 0:
+        return _distance(a, b, strides, dim, ca, cb)
     coords(a, strides, dim, ca)
     coords(b, strides, dim, cb)
-    if kind == 0:
-        s = 0.0
-        for i in range(dim):
-            s += float(ca[i] - cb[i]) ** 2
-        return math.sqrt(s)
     # scalars sorted by hand, largest first (see above)
     d0 = float(abs(ca[0] - cb[0]))
     d1 = float(abs(ca[1] - cb[1]))

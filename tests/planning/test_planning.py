@@ -120,12 +120,12 @@ def test_heuristics_are_the_free_grid_distances(shape, hood, kind):
     # octile (kind 2) and Manhattan (kind 1): the exact shortest path on an empty grid, so A*
     # stays optimal and expands least; Euclidean (kind 0): the straight line
     graph, index = reference_graph(np.zeros(shape, bool), hood)
-    strides = np.array([int(np.prod(shape[i + 1 :])) for i in range(len(shape))], np.int64)
+    grid = GridMap(np.zeros(shape, bool))  # its padded layout: flat cells and strides as the search sees them
     ca, cb = np.empty(len(shape), np.int64), np.empty(len(shape), np.int64)
     start = (1,) * len(shape)
     free = dijkstra(graph, indices=index[start])
     for cell in itertools.product(*map(range, shape)):
-        value = _kernels._heuristic(index[start], index[cell], strides, len(shape), kind, ca, cb)
+        value = _kernels._heuristic(grid.flat(start), grid.flat(cell), grid.strides, grid.dimension, kind, ca, cb)
         exact = np.linalg.norm(np.subtract(cell, start)) if kind == 0 else free[index[cell]]
         assert value == pytest.approx(exact, abs=1e-12)
 
