@@ -51,7 +51,8 @@ SIMPLE_CASES = [("psm", 1, 15), ("psm", 1, 30), ("psem", 2, 15)]
 
 
 def casadi_node_function(problem: jt.OCP) -> ca.Function:
-    """``(x (13), u (4)) -> (f (13), L, h (n_obs))`` of :mod:`jaxtraj.uav`, in CasADi SX."""
+    """``(x (13), u (4)) -> (f (13), L, h (n_obs))`` of :mod:`jaxtraj.uav`, in CasADi SX (the
+    world's columns: the padding rows, which no NLP imposes, are left out)."""
     p = {k: np.asarray(v) for k, v in problem.params.items()}
     x, u = ca.SX.sym("x", 13), ca.SX.sym("u", 4)
     v, q, omega = x[3:6], x[6:10], x[10:13]
@@ -76,7 +77,7 @@ def casadi_node_function(problem: jt.OCP) -> ca.Function:
         + float(p["Q_q"]) * (1 - q[0] / ca.sqrt(ca.dot(q, q)))
         + ca.dot(du, ca.DM(p["R"]) * du)
     )
-    centres, r = p["obstacle_centres"], float(p["keep_out_radius"])
+    centres, r = p["obstacle_centres"][problem.path_imposed], float(p["keep_out_radius"])  # not the padding
     rel = ca.repmat(x[: centres.shape[1]].T, centres.shape[0], 1) - ca.DM(centres)
     h = (ca.sum2(rel * rel) - r**2) / (2.0 * r - float(p["clearance_tolerance"]))
     return ca.Function("node", [x, u], [f, cost, h])

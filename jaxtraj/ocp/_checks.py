@@ -187,13 +187,15 @@ def interval_checks(
 def near_rows(problem: OCP, w: np.ndarray, margin: float, always=None) -> np.ndarray:
     """Row mask ``(K, n_path)``: rows within ``margin`` (constraint units) of a bound at ``w (K, n_w)``,
     or beyond it. Equality rows and the rows ``always`` (bool ``(n_path,)``) are always on;
-    ``margin = inf`` switches every row on."""
+    ``margin = inf`` switches every row on. Rows without a finite bound (padding,
+    :attr:`~jaxtraj.ocp.OCP.path_imposed`) are always off."""
+    imposed = problem.path_imposed
     if np.isinf(margin):
-        return np.ones((len(w), problem.n_path), dtype=bool)
+        return np.tile(imposed, (len(w), 1))
     on = problem.path_lower == problem.path_upper
     if always is not None:
         on = on | np.asarray(always, dtype=bool)
-    return (path_excess(problem, w) > -margin) | on[None, :]
+    return ((path_excess(problem, w) > -margin) | on[None, :]) & imposed[None, :]
 
 
 @dataclass(frozen=True)

@@ -76,7 +76,10 @@ class OCP:
             ``NaN`` where free; ``None`` means all free. They are imposed as fixed
             variables, so they hold exactly in the solution.
         path_constraints: ``h(x, u, params) -> (n_path,)`` or ``None``.
-        path_lower, path_upper: bounds of ``h`` (default ``[0, inf)``).
+        path_lower, path_upper: bounds of ``h`` (default ``[0, inf)``). A row with neither bound
+            finite constrains nothing and is never imposed (:attr:`path_imposed`): problems pad
+            their rows with such rows so that their compiled kernels keep one shape across
+            problem sizes (the UAV problem's obstacles, :mod:`jaxtraj.uav`).
         path_margin: how far (constraint units) from its bound a path row may be at the guess
             and still matter: the refinement loop leaves rows farther than this out of the NLP
             until a solution approaches them (:class:`~jaxtraj.ocp.RefinementSettings`
@@ -242,6 +245,12 @@ class OCP:
         if np.any(~np.isfinite(arr) | (arr <= 0)):
             raise ValueError(f"{name} must be finite and positive, got {arr.tolist()}")
         return _power_of_two(arr)
+
+    @property
+    def path_imposed(self) -> np.ndarray:
+        """Which path rows the NLP may impose, bool ``(n_path,)``: those with a finite bound. The
+        others (padding) are evaluated by the kernels but enter no NLP and no check."""
+        return np.isfinite(self.path_lower) | np.isfinite(self.path_upper)
 
     @property
     def nlp_path_bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -493,7 +493,7 @@ def _path_rows(
     breaks = mesh.break_fractions() * guess.tf
     row_margin = math.inf if first else _row_margin(problem, settings)
     if math.isinf(row_margin):
-        mask = np.ones((mesh.n_nodes, problem.n_path), dtype=bool)
+        mask = np.tile(problem.path_imposed, (mesh.n_nodes, 1))
     else:
         states, controls = guess.sample(mesh.node_times(breaks))
         mask = near_rows(problem, np.concatenate([states, controls], axis=1), row_margin, active)

@@ -366,8 +366,8 @@ MAX_NLP_BYTES = 2 * 2**30
 
 
 def _node_path_rows(problem: OCP, mesh: Mesh, node_rows: np.ndarray | None) -> int:
-    """Path rows at the nodes: those of the mask ``node_rows``, or every row at every node."""
-    return problem.n_path * mesh.n_nodes if node_rows is None else int(np.sum(node_rows))
+    """Path rows at the nodes: those of the mask ``node_rows``, or every imposed row at every node."""
+    return int(problem.path_imposed.sum()) * mesh.n_nodes if node_rows is None else int(np.sum(node_rows))
 
 
 def nlp_bytes(problem: OCP, mesh: Mesh, *, node_rows: np.ndarray | None = None, check_rows: int = 0) -> int:
@@ -421,17 +421,25 @@ def transcribe(
         min_fraction: smallest share of ``t_f`` a segment may take (multi-segment meshes).
         node_rows: which path rows to impose at which node, boolean ``(M, n_path)``; ``None``: all.
         checks: path rows imposed between the nodes (:class:`~jaxtraj.ocp.CheckPoints`).
+
+    Rows without a finite bound (:attr:`~jaxtraj.ocp.OCP.path_imposed`) constrain nothing and are
+    left out, of ``node_rows`` and ``checks`` alike.
     """
     checks = CheckPoints.empty() if checks is None else checks
     check_size(problem, mesh, node_rows=node_rows, check_rows=len(checks))
     if not 0.0 <= min_fraction * mesh.n_segments < 1.0:
         raise ValueError(f"min_fraction must be in [0, 1/S) for S = {mesh.n_segments} segments, got {min_fraction}")
+    imposed = problem.path_imposed
     if node_rows is None:
         node_rows = np.ones((mesh.n_nodes, problem.n_path), dtype=bool)
     node_rows = np.asarray(node_rows, dtype=bool)
     if node_rows.shape != (mesh.n_nodes, problem.n_path):
         raise ValueError(f"node_rows must have shape ({mesh.n_nodes}, {problem.n_path}), got {node_rows.shape}")
     checks.validate(mesh, problem.n_path)
+    node_rows = node_rows & imposed[None, :]
+    if not imposed[checks.row].all():
+        keep = imposed[checks.row]
+        checks = CheckPoints(checks.segment[keep], checks.tau[keep], checks.row[keep])
     nx, nu = problem.n_states, problem.n_controls
     nw = nx + nu
     patterns = block_patterns(problem) if patterns is None else patterns

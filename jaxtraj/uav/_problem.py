@@ -65,6 +65,17 @@ Where we differ from the paper's literal NLP, and why:
   the stop rule still measures the required distance itself. A bulge of up to 2 mm between the
   constraint points then passes; the required distance is never lowered. 2D problems impose
   the paper's rows exactly (no backoff).
+* **Padding (no compilation per world).** The compiled node kernels are specialised to the
+  shapes of the problem's parameters, so each new number of obstacles compiled them anew: five
+  kernels, 3-5 s, for each of random_columns, columns, walls, simple2, forest and orchard in
+  turn (2-core AMD EPYC, compilation cache off). The obstacles are therefore padded to
+  :func:`padded_size` (the next power of two, at least :data:`MIN_PADDED`) by obstacles at
+  :data:`FAR_M`, 2D columns and 3D boxes alike, and the own box rows too; the padding rows have
+  no bounds, so :attr:`~jaxtraj.ocp.OCP.path_imposed` leaves them out of every NLP and check.
+  The NLP is the one without them: the same rows, values and first derivatives (2D: bit for
+  bit); the Hessian's sum over the rows, and the 3D smooth minimum, add exact zeros, which
+  moves only the rounding (``tests/uav/test_padding.py``). A world of the same dimension and
+  padded size then compiles nothing.
 * **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
   ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
   implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
@@ -125,6 +136,10 @@ BOX_INTERVAL_CHECKS = 3
 #: orchard 1567 -> 1042, forest 1203 -> 1523 (its first solves end at another local optimum,
 #: J = 8.4 against 11.0, which then needs more points)
 BOX_BACKOFF = CLEARANCE_TOLERANCE
+#: obstacles and own box rows are padded to a power of two, at least this many (module docstring)
+MIN_PADDED = 8
+#: how far (m, on every axis) beyond the world's position bounds the padding obstacles sit
+FAR_M = 1e4
 
 
 def running_cost(x, u, p):
@@ -179,11 +194,6 @@ def _box_constraints(x, u, p):
     return jnp.concatenate([shared[None], excess[p["box_own"]]])
 
 
-def _own_box_constraints(x, u, p):
-    """A 3D world's rows where every box has a row of its own, ``(n_own,)`` (m)."""
-    return _box_excess(x, p)[p["box_own"]]
-
-
 def _norm_constraint(x, u, p):
     q = x[6:10]
     return jnp.array([jnp.dot(q, q) - 1.0])
@@ -235,13 +245,12 @@ def uav_problem(
         "clearance_tolerance": jnp.asarray(CLEARANCE_TOLERANCE),
     }
     if world.boxes is None:
-        params["obstacle_centres"] = jnp.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension)
-        params["keep_out_radius"] = jnp.asarray(world.keep_out_radius)
-        rows, n_obs, backoff = _obstacle_constraints, len(world.obstacle_centres), None
+        row_params, row_lower, backoff, rows = _column_params(world)
     else:
-        box_params, backoff, rows = _box_params(world.boxes, [world.start, world.goal])
-        params.update(box_params)
-        n_obs = len(backoff)
+        far = float(np.abs(world.position_bounds).max()) + FAR_M
+        row_params, row_lower, backoff, rows = _box_params(world.boxes, [world.start, world.goal], far)
+    params.update(row_params)
+    n_obs = len(row_lower)
     vmax = model.velocity_max
     tf_min = float(np.max(np.abs(np.asarray(world.goal) - np.asarray(world.start)))) / vmax
     q_upper = 1.0 if literal_quaternion_norm else np.inf
@@ -250,14 +259,14 @@ def uav_problem(
     state_upper = np.concatenate([world.position_bounds[:, 1], [vmax] * 3, [q_upper] * 4, [np.inf] * 3])
     if literal_quaternion_norm:
         path = _with_norm(rows) if n_obs else _norm_constraint
-        path_lower = np.concatenate([np.zeros(n_obs), [0.0]])
+        path_lower = np.concatenate([row_lower, [0.0]])
         path_upper = np.concatenate([np.full(n_obs, np.inf), [0.0]])
-        path_backoff = None if backoff is None else np.concatenate([backoff, [0.0]])
+        path_backoff = np.concatenate([backoff, [0.0]])
     else:
         path = rows if n_obs else None
-        path_lower = np.zeros(n_obs) if n_obs else None
+        path_lower = row_lower if n_obs else None
         path_upper = None
-        path_backoff = backoff
+        path_backoff = backoff if n_obs else None
     return OCP(
         dynamics=quadrotor.dynamics,
         running_cost=running_cost,
@@ -286,10 +295,37 @@ def uav_problem(
     )
 
 
-def _box_params(obstacles: boxes.Boxes, endpoints) -> tuple[dict, np.ndarray, Callable]:
-    """The box rows' parameters, each row's backoff ``(1 + n_own,)`` (m), and the row function
-    (:func:`_box_constraints`; :func:`_own_box_constraints`, ``(n_own,)``, if every box has a row
-    of its own).
+def padded_size(n: int) -> int:
+    """How many obstacles (or own box rows) a problem with ``n`` of them carries: the next power of
+    two, at least :data:`MIN_PADDED` (module docstring, "Padding")."""
+    return max(MIN_PADDED, 1 << max(int(n) - 1, 0).bit_length())
+
+
+def _column_params(world: World) -> tuple[dict, np.ndarray, np.ndarray, Callable]:
+    """A 2D world's column rows: parameters with the centres padded to :func:`padded_size` by
+    columns :data:`FAR_M` beyond the world's bounds, each row's lower bound (0, ``-inf`` for the
+    padding: never imposed), its backoff (0) and the row function; no rows without columns."""
+    centres = np.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension)
+    n = len(centres)
+    pad = padded_size(n) - n if n else 0
+    far = float(np.abs(world.position_bounds).max()) + FAR_M
+    params = {
+        "obstacle_centres": jnp.asarray(np.concatenate([centres, np.full((pad, world.dimension), far)])),
+        "keep_out_radius": jnp.asarray(world.keep_out_radius),
+    }
+    lower = np.concatenate([np.zeros(n), np.full(pad, -np.inf)])
+    return params, lower, np.zeros(n + pad), _obstacle_constraints
+
+
+def _box_params(obstacles: boxes.Boxes, endpoints, far: float) -> tuple[dict, np.ndarray, np.ndarray, Callable]:
+    """The box rows' parameters, each row's lower bound and backoff ``(1 + padded_size(n_own),)``
+    (m), and the row function :func:`_box_constraints` (no rows without boxes).
+
+    The ``n`` boxes are padded to :func:`padded_size` of ``n + 1`` by boxes centred at ``far`` (m)
+    on every axis, beyond the world (at least one: the smooth minimum always has a term), which
+    join the shared row (their share of it is exactly 0), and the own rows to :func:`padded_size`
+    of ``n_own`` by rows of a padding box, with no bounds. Where every box has a row of its own,
+    the shared row has no bounds either.
 
     Each box's row radius is ``R_o = min(required + SMOOTHING_BOUND, D_o(start), D_o(goal))``, so
     the fixed endpoints satisfy its row (a relaxed box: the endpoint's own smooth distance). A box
@@ -299,23 +335,31 @@ def _box_params(obstacles: boxes.Boxes, endpoints) -> tuple[dict, np.ndarray, Ca
     ``BOX_BACKOFF``, so that row gets all of the backoff. An own row's backoff is
     :data:`BOX_BACKOFF`, but at most the endpoints' slack ``D_o - R_o``, so they satisfy the
     tightened rows too (a relaxed box: 0)."""
+    n = len(obstacles)
+    if n == 0:
+        return {}, np.zeros(0), np.zeros(0), _box_constraints
     centres, halves = jnp.asarray(obstacles.centres), jnp.asarray(obstacles.halves)
     own = np.minimum(*[np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints])
     radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, own)
     slack = own - radius
-    alone = slack < BOX_BACKOFF + boxes.SMOOTHING_M * np.log(max(len(obstacles), 1))
+    alone = slack < BOX_BACKOFF + boxes.SMOOTHING_M * np.log(n)
+    pad = padded_size(n + 1) - n
+    own_rows = np.flatnonzero(alone)
+    own_pad = padded_size(len(own_rows)) - len(own_rows)
     params = {
-        "box_centres": centres,
-        "box_halves": halves,
-        "box_radius": jnp.asarray(radius),
+        "box_centres": jnp.asarray(np.concatenate([obstacles.centres, np.full((pad, 3), far)])),
+        "box_halves": jnp.asarray(np.concatenate([obstacles.halves, np.tile(obstacles.halves.min(axis=0), (pad, 1))])),
+        "box_radius": jnp.asarray(np.concatenate([radius, np.zeros(pad)])),
         "box_smoothing": jnp.asarray(boxes.SMOOTHING_M),
-        "box_shared": jnp.asarray((~alone).astype(float)),
-        "box_own": jnp.asarray(np.flatnonzero(alone), dtype=jnp.int32),
+        "box_shared": jnp.asarray(np.concatenate([(~alone).astype(float), np.ones(pad)])),
+        "box_own": jnp.asarray(np.concatenate([own_rows, np.full(own_pad, n)]), dtype=jnp.int32),
     }
-    backoff = np.clip(slack[alone], 0.0, BOX_BACKOFF)
-    if alone.all():
-        return params, backoff, _own_box_constraints
-    return params, np.concatenate([[BOX_BACKOFF], backoff]), _box_constraints
+    shared = not alone.all()
+    lower = np.concatenate([[0.0 if shared else -np.inf], np.zeros(len(own_rows)), np.full(own_pad, -np.inf)])
+    backoff = np.concatenate(
+        [[BOX_BACKOFF if shared else 0.0], np.clip(slack[alone], 0.0, BOX_BACKOFF), np.zeros(own_pad)]
+    )
+    return params, lower, backoff, _box_constraints
 
 
 def clearance(world: World, positions) -> np.ndarray:

@@ -131,28 +131,34 @@ def test_endpoint_rule_relaxes_only_cells_next_to_the_endpoints():
 def test_backoff_keeps_the_endpoints_feasible_and_relaxes_nothing_else(name):
     world = load_world(name)
     problem = uav_problem(world)
-    backoff = problem.path_backoff
+    imposed = problem.path_imposed  # the padding rows have no bounds (test_padding_...)
+    backoff = problem.path_backoff[imposed]
     # every row the endpoints clear by the backoff gets all of it; a relaxed box, whose row the
     # endpoint touches, gets none; and both fixed endpoints satisfy the tightened rows
-    slack = np.minimum(hover_rows(problem, world.start), hover_rows(problem, world.goal))
-    lower, _ = problem.nlp_path_bounds
+    slack = np.minimum(hover_rows(problem, world.start), hover_rows(problem, world.goal))[imposed]
+    lower = problem.nlp_path_bounds[0][imposed]
     assert np.all(slack >= lower - 1e-15)
     np.testing.assert_array_equal(backoff[slack >= uav.BOX_BACKOFF], uav.BOX_BACKOFF)
-    own = np.asarray(problem.params["box_own"])
+    own = own_boxes(problem)
     assert backoff[0] == uav.BOX_BACKOFF  # the shared row, whatever the endpoints
     assert np.all(backoff[1:][world.boxes.relaxed[own]] == 0.0)
     assert uav.BOX_BACKOFF == CLEARANCE_TOLERANCE
     # the dense check measures the required distance itself: the rows' bounds are not moved
-    assert np.all(problem.path_lower == 0.0)
+    assert np.all(problem.path_lower[imposed] == 0.0)
     # 2D keeps the paper's rows exactly
     assert np.all(uav_problem(load_world("random_columns")).path_backoff == 0.0)
 
 
-def box_excess(problem, positions):
-    """``D_o - R_o`` of every box at ``positions`` ``(K, 3)``, ``(K, n)`` (m)."""
+def own_boxes(problem):
+    """The boxes with rows of their own (the padding rows left out)."""
+    return np.asarray(problem.params["box_own"])[problem.path_imposed[1:]]
+
+
+def box_excess(problem, positions, n):
+    """``D_o - R_o`` of the first ``n`` boxes (the world's) at ``positions`` ``(K, 3)``, ``(K, n)`` (m)."""
     p = problem.params
     f = jax.vmap(lambda r: smooth_box_distance(r, p["box_centres"], p["box_halves"], p["box_smoothing"]))
-    return np.asarray(f(jnp.asarray(positions))) - np.asarray(p["box_radius"])
+    return (np.asarray(f(jnp.asarray(positions))) - np.asarray(p["box_radius"]))[:, :n]
 
 
 def near_boxes(world, rng, k):
@@ -167,18 +173,18 @@ def near_boxes(world, rng, k):
 def test_shared_row_is_a_safe_smooth_minimum_of_the_box_rows(name, rng):
     world = load_world(name)
     problem = uav_problem(world)
-    own = np.asarray(problem.params["box_own"])
+    own = own_boxes(problem)
     assert set(np.flatnonzero(world.boxes.relaxed)) == set(own.tolist())  # shipped worlds: relaxed boxes only
-    assert problem.n_path == 1 + len(own)  # not one row per box
+    assert problem.path_imposed.sum() == 1 + len(own)  # not one row per box
     positions = near_boxes(world, rng, 4000)
     x = np.zeros((len(positions), 13))
     x[:, :3] = positions
     rows = np.asarray(jax.jit(jax.vmap(lambda xi: problem.path_constraints(xi, jnp.zeros(4), problem.params)))(x))
-    excess = box_excess(problem, positions)
+    excess = box_excess(problem, positions, len(world.boxes))
     shared = np.delete(excess, own, axis=1)
     nearest = shared.min(axis=1)
     eps, n = boxes.SMOOTHING_M, shared.shape[1]
-    np.testing.assert_allclose(rows[:, 1:], excess[:, own], rtol=0, atol=1e-14)  # the own rows are the box rows
+    np.testing.assert_allclose(rows[:, 1 : 1 + len(own)], excess[:, own], rtol=0, atol=1e-14)  # own rows: box rows
     assert np.all(rows[:, 0] <= nearest + 1e-15)  # never above the nearest box's row: satisfied => all are
     assert np.all(rows[:, 0] >= nearest - eps * math.log(n) - 1e-15)  # and at most eps log n below it
     second = np.sort(shared, axis=1)[:, 1]
@@ -215,21 +221,26 @@ def test_boxes_about_as_close_to_an_endpoint_as_their_radius_get_rows_of_their_o
     b = boxes.Boxes(lower_cells=np.zeros((4, 3), int), upper_cells=np.zeros((4, 3), int), centres=centres,
                     halves=np.tile(half, (4, 1)), required=np.array([0.04, r, r, r]),
                     relaxed=np.array([True, False, False, False]))  # fmt: skip
-    params, backoff, rows = uav._box_params(b, [start, goal])
-    assert np.asarray(params["box_own"]).tolist() == [0, 1]
-    assert np.asarray(params["box_shared"]).tolist() == [0.0, 0.0, 1.0, 1.0]
+    params, lower, backoff, rows = uav._box_params(b, [start, goal], 1e4)
+    # boxes padded to 8 by far boxes in the shared row, own rows to 8 by rows without bounds
+    assert np.asarray(params["box_own"]).tolist() == [0, 1] + [4] * 6
+    assert np.asarray(params["box_shared"]).tolist() == [0.0, 0.0, 1.0, 1.0] + [1.0] * 4
     assert rows is uav._box_constraints
     own = np.asarray(smooth_box_distance(jnp.asarray(start), jnp.asarray(centres), jnp.asarray(b.halves)))
-    slack = own - np.asarray(params["box_radius"])
+    slack = own - np.asarray(params["box_radius"])[:4]
     assert slack[0] == 0 and uav.BOX_BACKOFF < slack[1] < uav.BOX_BACKOFF + eps * math.log(4) < slack[2]
-    np.testing.assert_allclose(backoff, [uav.BOX_BACKOFF, 0.0, uav.BOX_BACKOFF])
+    np.testing.assert_allclose(backoff, [uav.BOX_BACKOFF, 0.0, uav.BOX_BACKOFF] + [0.0] * 6)
+    np.testing.assert_array_equal(lower, [0.0] * 3 + [-np.inf] * 6)
     for end in (start, goal):
         value = np.asarray(rows(jnp.asarray(quadrotor.hover_state(end)), jnp.zeros(4), params))
-        assert np.all(value >= backoff - 1e-12)  # the endpoints satisfy every tightened row
-    # every box its own row: no shared row at all
+        assert np.all(value >= lower + backoff - 1e-12)  # the endpoints satisfy every tightened row
+    # every box its own row: the shared row (the padding boxes alone) has no bounds either
     relaxed_only = replace(b, centres=centres[:1], halves=b.halves[:1], required=b.required[:1], relaxed=b.relaxed[:1])
-    params, backoff, rows = uav._box_params(relaxed_only, [start, goal])
-    assert rows is uav._own_box_constraints and backoff.tolist() == [0.0]
+    params, lower, backoff, rows = uav._box_params(relaxed_only, [start, goal], 1e4)
+    np.testing.assert_array_equal(lower, [-np.inf, 0.0] + [-np.inf] * 7)
+    assert backoff.tolist() == [0.0] * 9
+    value = np.asarray(rows(jnp.asarray(quadrotor.hover_state(start)), jnp.zeros(4), params))
+    assert np.isfinite(value).all() and value[1] == 0.0  # the relaxed box's row: the start's own distance
 
 
 def test_random_spheres_obstacles_block_the_planner():
