@@ -187,8 +187,8 @@ def interval_checks(
 def near_rows(problem: OCP, w: np.ndarray, margin: float, always=None) -> np.ndarray:
     """Row mask ``(K, n_path)``: rows within ``margin`` (constraint units) of a bound at ``w (K, n_w)``,
     or beyond it. Equality rows and the rows ``always`` (bool ``(n_path,)``) are always on;
-    ``margin = inf`` switches every row on. Rows without a finite bound (padding,
-    :attr:`~jaxtraj.ocp.OCP.path_imposed`) are always off."""
+    ``margin = inf`` switches every row on, except the rows without a finite bound (padding,
+    :attr:`~jaxtraj.ocp.OCP.path_imposed`), which are always off."""
     imposed = problem.path_imposed
     if np.isinf(margin):
         return np.tile(imposed, (len(w), 1))
