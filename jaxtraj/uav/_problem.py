@@ -91,8 +91,6 @@ Where we differ from the paper's literal NLP, and why:
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -244,11 +242,13 @@ def uav_problem(
         "R": jnp.asarray(model.R),
         "clearance_tolerance": jnp.asarray(CLEARANCE_TOLERANCE),
     }
+    far = float(np.abs(world.position_bounds).max()) + FAR_M  # where the padding obstacles sit
     if world.boxes is None:
-        row_params, row_lower, backoff, rows = _column_params(world)
+        rows = _obstacle_constraints
+        row_params, row_lower, backoff = _column_params(world, far)
     else:
-        far = float(np.abs(world.position_bounds).max()) + FAR_M
-        row_params, row_lower, backoff, rows = _box_params(world.boxes, [world.start, world.goal], far)
+        rows = _box_constraints
+        row_params, row_lower, backoff = _box_params(world.boxes, [world.start, world.goal], far)
     params.update(row_params)
     n_obs = len(row_lower)
     vmax = model.velocity_max
@@ -301,25 +301,25 @@ def padded_size(n: int) -> int:
     return max(MIN_PADDED, 1 << max(int(n) - 1, 0).bit_length())
 
 
-def _column_params(world: World) -> tuple[dict, np.ndarray, np.ndarray, Callable]:
-    """A 2D world's column rows: parameters with the centres padded to :func:`padded_size` by
-    columns :data:`FAR_M` beyond the world's bounds, each row's lower bound (0, ``-inf`` for the
-    padding: never imposed), its backoff (0) and the row function; no rows without columns."""
+def _column_params(world: World, far: float) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The parameters of a 2D world's column rows (:func:`_obstacle_constraints`), with the centres
+    padded to :func:`padded_size` by columns at ``far`` (m) on every axis, beyond the world; each
+    row's lower bound (0, ``-inf`` for the padding: never imposed) and backoff (0); no rows
+    without columns."""
     centres = np.asarray(world.obstacle_centres, dtype=float).reshape(-1, world.dimension)
     n = len(centres)
     pad = padded_size(n) - n if n else 0
-    far = float(np.abs(world.position_bounds).max()) + FAR_M
     params = {
         "obstacle_centres": jnp.asarray(np.concatenate([centres, np.full((pad, world.dimension), far)])),
         "keep_out_radius": jnp.asarray(world.keep_out_radius),
     }
     lower = np.concatenate([np.zeros(n), np.full(pad, -np.inf)])
-    return params, lower, np.zeros(n + pad), _obstacle_constraints
+    return params, lower, np.zeros(n + pad)
 
 
-def _box_params(obstacles: boxes.Boxes, endpoints, far: float) -> tuple[dict, np.ndarray, np.ndarray, Callable]:
-    """The box rows' parameters, each row's lower bound and backoff ``(1 + padded_size(n_own),)``
-    (m), and the row function :func:`_box_constraints` (no rows without boxes).
+def _box_params(obstacles: boxes.Boxes, endpoints, far: float) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The parameters of the box rows (:func:`_box_constraints`), and each row's lower bound and
+    backoff ``(1 + padded_size(n_own),)`` (m); no rows without boxes.
 
     The ``n`` boxes are padded to :func:`padded_size` of ``n + 1`` by boxes centred at ``far`` (m)
     on every axis, beyond the world (at least one: the smooth minimum always has a term), which
@@ -337,7 +337,7 @@ def _box_params(obstacles: boxes.Boxes, endpoints, far: float) -> tuple[dict, np
     tightened rows too (a relaxed box: 0)."""
     n = len(obstacles)
     if n == 0:
-        return {}, np.zeros(0), np.zeros(0), _box_constraints
+        return {}, np.zeros(0), np.zeros(0)
     centres, halves = jnp.asarray(obstacles.centres), jnp.asarray(obstacles.halves)
     own = np.minimum(*[np.asarray(smooth_box_distance(jnp.asarray(e), centres, halves)) for e in endpoints])
     radius = np.minimum(obstacles.required + boxes.SMOOTHING_BOUND, own)
@@ -359,7 +359,7 @@ def _box_params(obstacles: boxes.Boxes, endpoints, far: float) -> tuple[dict, np
     backoff = np.concatenate(
         [[BOX_BACKOFF if shared else 0.0], np.clip(slack[alone], 0.0, BOX_BACKOFF), np.zeros(own_pad)]
     )
-    return params, lower, backoff, _box_constraints
+    return params, lower, backoff
 
 
 def clearance(world: World, positions) -> np.ndarray:

@@ -221,11 +221,11 @@ def test_boxes_about_as_close_to_an_endpoint_as_their_radius_get_rows_of_their_o
     b = boxes.Boxes(lower_cells=np.zeros((4, 3), int), upper_cells=np.zeros((4, 3), int), centres=centres,
                     halves=np.tile(half, (4, 1)), required=np.array([0.04, r, r, r]),
                     relaxed=np.array([True, False, False, False]))  # fmt: skip
-    params, lower, backoff, rows = uav._box_params(b, [start, goal], 1e4)
+    params, lower, backoff = uav._box_params(b, [start, goal], 1e4)
+    rows = uav._box_constraints
     # boxes padded to 8 by far boxes in the shared row, own rows to 8 by rows without bounds
     assert np.asarray(params["box_own"]).tolist() == [0, 1] + [4] * 6
     assert np.asarray(params["box_shared"]).tolist() == [0.0, 0.0, 1.0, 1.0] + [1.0] * 4
-    assert rows is uav._box_constraints
     own = np.asarray(smooth_box_distance(jnp.asarray(start), jnp.asarray(centres), jnp.asarray(b.halves)))
     slack = own - np.asarray(params["box_radius"])[:4]
     assert slack[0] == 0 and uav.BOX_BACKOFF < slack[1] < uav.BOX_BACKOFF + eps * math.log(4) < slack[2]
@@ -236,7 +236,7 @@ def test_boxes_about_as_close_to_an_endpoint_as_their_radius_get_rows_of_their_o
         assert np.all(value >= lower + backoff - 1e-12)  # the endpoints satisfy every tightened row
     # every box its own row: the shared row (the padding boxes alone) has no bounds either
     relaxed_only = replace(b, centres=centres[:1], halves=b.halves[:1], required=b.required[:1], relaxed=b.relaxed[:1])
-    params, lower, backoff, rows = uav._box_params(relaxed_only, [start, goal], 1e4)
+    params, lower, backoff = uav._box_params(relaxed_only, [start, goal], 1e4)
     np.testing.assert_array_equal(lower, [-np.inf, 0.0] + [-np.inf] * 7)
     assert backoff.tolist() == [0.0] * 9
     value = np.asarray(rows(jnp.asarray(quadrotor.hover_state(start)), jnp.zeros(4), params))
