@@ -41,12 +41,31 @@ __all__ = [
 ]
 
 #: Options we set unless the caller overrides them.
+#:
+#: ``mu_max`` caps the adaptive strategy's barrier parameter at IPOPT's own ``mu_init`` (0.1).
+#: IPOPT's default cap is 1000 times the first iterate's average complementarity, and a warm
+#: start's multipliers, carried onto a new mesh, meet slacks that do not match them (a row active
+#: before sits a little off its bound at the new nodes), so that average can be large. Measured
+#: on forest, PSEM from the position guess, without the cap: the re-solve of 25 points as 15 + 15
+#: started 34.5 infeasible (the angular rates' defects at the last node), raised ``mu`` to 200 and
+#: ``J`` from 7.95 to 43.7 and back to 8.03 in 266 iterations (29 s of the plan's 85 s). The
+#: twelve 3D plans: 5062 IPOPT iterations in all without the cap, 4543 with it (and with the 3 mm
+#: box backoff of :mod:`jaxtraj.uav`: 4029 without, 3957 with). Capped on warm starts only, the 3D
+#: plans took fewer (4602; 3179 with the backoff), but on the 2D convergence grid one run then
+#: drifted to ``t_f`` = 7 s and 83 points and ended at the 60 s cap (simple3, PSM, angular_rate +
+#: control path: 425 iterations against 258), where capping every solve keeps 90 of 90 ``ok``
+#: (13588 iterations against 13443). The cold first solves gain too: the guess-level grid went
+#: from 64 to 70 of 72 ``ok`` (the simple guess, a straight line through the obstacles, on
+#: simple2 and random_columns; 9084 IPOPT iterations against 12721), where the cap on warm
+#: starts only left it at 64. ``bench/results/README.md`` (worlds_3d, guess_levels) has the
+#: measurements.
 DEFAULT_OPTIONS: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
     "tol": 1e-8,
     "max_iter": 1000,
     "mu_strategy": "adaptive",
+    "mu_max": 0.1,
     "nlp_scaling_method": "gradient-based",
     "linear_solver": "mumps",
 }

@@ -1,11 +1,21 @@
 """Dual warm start across meshes (:mod:`jaxtraj.ocp._warmstart`) and the first solve's aids."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from test_checks import planar_problem, straight_guess
 
 import jaxtraj as jt
-from jaxtraj.ocp import CheckPoints, RefinementSettings, build_nlp, carry_multipliers, interval_checks, simple_guess
+from jaxtraj.ocp import (
+    DEFAULT_OPTIONS,
+    CheckPoints,
+    RefinementSettings,
+    build_nlp,
+    carry_multipliers,
+    interval_checks,
+    simple_guess,
+)
 from jaxtraj.ocp.chebyshev import nodes as cgl
 from jaxtraj.uav import plan_trajectory, uav_problem
 from jaxtraj.worlds import load_world
@@ -91,6 +101,26 @@ def test_dual_warm_start_solves_the_next_mesh_in_fewer_iterations(planar_solutio
     assert cold.success and warm.success
     assert warm.objective == pytest.approx(cold.objective, rel=1e-7)
     assert warm.iterations < cold.iterations
+
+
+def test_a_warm_start_never_raises_mu_above_its_cap(planar_solution):
+    # multipliers that do not match the carried point's slacks (here: 1e4 times too large)
+    # make IPOPT's adaptive mu strategy, left to its default cap, raise mu far above mu_init;
+    # DEFAULT_OPTIONS caps it (IPOPT's intermediate callback shows mu = 1 at iteration 0,
+    # before the strategy has chosen one)
+    sol = planar_solution
+    inflated = dataclasses.replace(sol, multipliers=tuple(1e4 * m for m in sol.multipliers))
+    cap = DEFAULT_OPTIONS["mu_max"]
+
+    def largest_mu(options):
+        mus = []
+        warm = jt.solve(sol.problem, sol.mesh, jt.Guess.from_solution(sol), warm_start=inflated, options=options,
+                        checks=sol.checks, monitor=lambda it: mus.append(it.mu))  # fmt: skip
+        assert warm.success and warm.objective == pytest.approx(sol.objective, rel=1e-7)
+        return max(mus[1:])
+
+    assert largest_mu({"mu_max": 1e5}) > 100 * cap  # IPOPT's own cap
+    assert largest_mu(None) <= cap
 
 
 def test_interval_checks_sit_between_the_nodes_where_the_guess_is_near():
