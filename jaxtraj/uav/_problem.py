@@ -60,9 +60,9 @@ Where we differ from the paper's literal NLP, and why:
   interpolant bulges between them; the dense check then fails it by a hair (random_spheres:
   the last solves of a plan hovered at 1.1-1.9 mm of excess, each re-solve's new check row moving
   the bulge as ``t_f`` grew, until the time ran out). The 3D problems therefore ask the NLP for
-  :data:`BOX_BACKOFF` (1 mm) beyond each box's required distance (``OCP.path_backoff``), capped
+  :data:`BOX_BACKOFF` (3 mm) beyond each box's required distance (``OCP.path_backoff``), capped
   at the endpoints' own slack so the fixed endpoints stay feasible (a relaxed box: none), while
-  the stop rule still measures the required distance itself. A bulge of up to 2 mm between the
+  the stop rule still measures the required distance itself. A bulge of up to 4 mm between the
   constraint points then passes; the required distance is never lowered. 2D problems impose
   the paper's rows exactly (no backoff).
 * **Padding (no compilation per world).** The compiled node kernels are specialised to the
@@ -129,11 +129,17 @@ BOX_INTERVAL_CHECKS = 3
 #: the 3D problems' ``path_backoff`` (m): the NLP keeps every box this much beyond its required
 #: distance at the nodes and check points, while the stop rule accepts a dense-sample clearance
 #: down to -:data:`CLEARANCE_TOLERANCE` (module docstring, "Backoff"). Measured on the twelve 3D
-#: plans (IPOPT budget 800 per plan, no wall-clock limit): 12 ok both without and with it; IPOPT
+#: plans (IPOPT budget 800 per plan, no wall-clock limit), 1 mm against none: 12 ok both; IPOPT
 #: iterations 5118 -> 3762 and solves 69 -> 42 in all; random_spheres 2348 -> 1197 iterations,
 #: orchard 1567 -> 1042, forest 1203 -> 1523 (its first solves end at another local optimum,
-#: J = 8.4 against 11.0, which then needs more points)
-BOX_BACKOFF = CLEARANCE_TOLERANCE
+#: J = 8.4 against 11.0, which then needs more points). 1 mm still left re-solves of one mesh for
+#: bulges of 2.7-4.4 mm (random_spheres PSEM from the orientation guess, with the cap below: four
+#: solves of 5 x 15 points, 573 IPOPT iterations). With IPOPT's ``mu_max`` capped
+#: (:data:`~jaxtraj.ocp.DEFAULT_OPTIONS`), the twelve plans side by side: 3957 IPOPT iterations
+#: at 3 mm, 3758 at 5 mm, 4543 at 1 mm, 12 ok each (the cap on warm starts only: 3179 at 3 mm
+#: against 4602 at 1 mm). The price is clearance the plans need not keep: random_spheres' closest
+#: approach is 0.26-2.88 mm beyond its required distance at 3 mm (0.26-1.42 mm at 1 mm)
+BOX_BACKOFF = 3 * CLEARANCE_TOLERANCE
 #: obstacles and own box rows are padded to a power of two, at least this many (module docstring)
 MIN_PADDED = 8
 #: how far (m, on every axis) beyond the world's position bounds the padding obstacles sit

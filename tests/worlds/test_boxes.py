@@ -142,7 +142,7 @@ def test_backoff_keeps_the_endpoints_feasible_and_relaxes_nothing_else(name):
     own = own_boxes(problem)
     assert backoff[0] == uav.BOX_BACKOFF  # the shared row, whatever the endpoints
     assert np.all(backoff[1:][world.boxes.relaxed[own]] == 0.0)
-    assert uav.BOX_BACKOFF == CLEARANCE_TOLERANCE
+    assert uav.BOX_BACKOFF == 3 * CLEARANCE_TOLERANCE
     # the dense check measures the required distance itself: the rows' bounds are not moved
     assert np.all(problem.path_lower[imposed] == 0.0)
     # 2D keeps the paper's rows exactly
@@ -215,8 +215,9 @@ def test_boxes_about_as_close_to_an_endpoint_as_their_radius_get_rows_of_their_o
     eps = boxes.SMOOTHING_M
     start, goal = np.zeros(3), np.array([2.0, 0.0, 0.0])
     half = np.full(3, 0.05)
-    # face distances from the start: 0.04 (relaxed), r + 3 mm (close, not relaxed), 0.5 (far)
-    gaps = [0.04, r + 3e-3, 0.5]
+    # face distances from the start: 0.04 (relaxed), 2 mm beyond r + backoff (close, not
+    # relaxed), 0.5 (far)
+    gaps = [0.04, r + uav.BOX_BACKOFF + 2e-3, 0.5]
     centres = np.array([[0.0, g + 0.05, 0.0] for g in gaps] + [[2.0, -0.6, 0.0]])
     b = boxes.Boxes(lower_cells=np.zeros((4, 3), int), upper_cells=np.zeros((4, 3), int), centres=centres,
                     halves=np.tile(half, (4, 1)), required=np.array([0.04, r, r, r]),
