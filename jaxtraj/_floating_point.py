@@ -35,8 +35,8 @@ to pin those too), nor on non-x86 CPUs. ``JAXTRAJ_NATIVE_FP=1`` keeps each libra
 **Imported too late.** OpenBLAS reads its variables when it loads, at the import of NumPy,
 ``scipy.linalg`` or cyipopt; a library loaded before jaxtraj keeps the CPU's own kernels and
 thread count. That changes results, not only their last digits: a script that imported NumPy
-first planned forest (PSM, position guess) in 357 IPOPT iterations (124/69/100/64 per
-solve), against 356 (124/69/86/77) for ``jaxtraj plan``, each repeatable. So importing
+first planned forest (PSM, position guess) in 249 IPOPT iterations (73/112/64 per
+solve), against 238 (73/112/53) for ``jaxtraj plan``, each repeatable. So importing
 jaxtraj then says so, once, with a :class:`FloatingPointWarning` naming the libraries
 (:func:`loaded_too_early`). XLA reads
 ``XLA_FLAGS`` later, when it starts its CPU backend at the first computation, so JAX imported
