@@ -437,8 +437,8 @@ def transcribe(
         raise ValueError(f"node_rows must have shape ({mesh.n_nodes}, {problem.n_path}), got {node_rows.shape}")
     checks.validate(mesh, problem.n_path)
     node_rows = node_rows & imposed[None, :]
-    if not imposed[checks.row].all():
-        keep = imposed[checks.row]
+    keep = imposed[checks.row]
+    if not keep.all():
         checks = CheckPoints(checks.segment[keep], checks.tau[keep], checks.row[keep])
     nx, nu = problem.n_states, problem.n_controls
     nw = nx + nu
