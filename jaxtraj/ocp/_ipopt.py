@@ -52,8 +52,9 @@ __all__ = [
 #: twelve 3D plans: 5062 IPOPT iterations in all without the cap, 4543 with it (and with the 3 mm
 #: box backoff of :mod:`jaxtraj.uav`: 4029 without, 3957 with). Capped on warm starts only, the 3D
 #: plans took fewer (4602; 3179 with the backoff), but on the 2D convergence grid one run then
-#: drifted to ``t_f`` = 7 s and 83 points and ended at the 60 s cap (simple3, PSM, angular_rate +
-#: control path: 425 iterations against 258), where capping every solve keeps 90 of 90 ``ok``
+#: drifted to ``t_f`` = 7 s and 83 points, at 59.0 s in one run alone and over the 60 s cap in
+#: another (simple3, PSM, angular_rate + control path: 425 iterations against 258), where
+#: capping every solve keeps 90 of 90 ``ok``
 #: (13588 iterations against 13443). The cold first solves gain too: the guess-level grid went
 #: from 64 to 70 of 72 ``ok`` (the simple guess, a straight line through the obstacles, on
 #: simple2 and random_columns; 9084 IPOPT iterations against 12721), where the cap on warm
