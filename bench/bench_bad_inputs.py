@@ -19,7 +19,6 @@ import datetime
 import json
 import math
 import os
-import platform
 import signal
 import subprocess
 import sys
@@ -28,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _machine import machine  # bench/, beside this script
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parent / "jaxtraj" / "worlds" / "data"
@@ -234,13 +234,9 @@ def main(argv: list[str] | None = None) -> int:
             result["answer"] += f" [temporary files left: {leftovers}]" if leftovers else ""
             rows.append((label, result))
             print(f"{label}: rc {result['rc']} ({result['wall_s']:.1f} s) {result['answer'][:160]}", flush=True)
-    cpu = next(
-        (line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-        platform.processor(),
-    )
     lines = [
         "# Bad inputs and faults: the command line's answers\n",
-        f"{datetime.date.today()}, {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+        f"{datetime.date.today()}, {machine()}. "
         "`python bench/bench_bad_inputs.py" + (" --huge" if args.huge else "") + "`. Time: from the start "
         "(or from the Ctrl-C) to the exit, including Python and imports.\n",
         "| case | exit | stderr lines | traceback | time (s) | answer (last stderr line, else last stdout line) |",

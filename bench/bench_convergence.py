@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
-import platform
 import sys
 from pathlib import Path
+
+from _machine import machine  # bench/, beside this script
 
 from jaxtraj.ocp import RefinementSettings, enable_compilation_cache
 from jaxtraj.uav import COLUMNS, Config, markdown_table, run_grid, write_csv
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join([
         f"# Convergence: {ok} of {len(rows)} runs ok, {ipopt} IPOPT iterations in all",
         "",
-        f"{datetime.date.today()}, {platform.machine()} ({os.cpu_count()} cores), Python {platform.python_version()}; "
+        f"{datetime.date.today()}, {machine()}; "
         f"eps_a,max <= 1e-2, <= 10 iterations, {args.time_limit:g} s cap per run; dual warm start "
         f"{'off' if args.no_dual_warm_start else 'on'}, check points per interval {checks}. "
         "`steps`: IPOPT iterations of each refinement step.",

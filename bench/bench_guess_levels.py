@@ -26,10 +26,10 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
-import os
-import platform
 import sys
 from pathlib import Path
+
+from _machine import machine  # bench/, beside this script
 
 from jaxtraj.ocp import RefinementSettings, enable_compilation_cache
 from jaxtraj.uav import COLUMNS, Config, markdown_table, paper_grid, run_grid, write_csv
@@ -72,7 +72,7 @@ def report(rows: list[dict], title: str, budget: int, time_limit: float) -> str:
     lines = [
         f"# {title}",
         "",
-        f"{datetime.date.today()}, {platform.machine()} ({os.cpu_count()} cores), Python {platform.python_version()}; "
+        f"{datetime.date.today()}, {machine()}; "
         f"eps_a,max <= 1e-2, <= 10 iterations, at most {budget} IPOPT iterations and {time_limit:g} s per run; "
         f"one process; {sum(int(r['ipopt_iterations']) for r in rows)} IPOPT iterations in all. "
         "Paper columns: the paper's Tables III–VI (MetaCentrum grid). See bench/results/README.md for what is "

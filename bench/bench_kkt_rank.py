@@ -21,8 +21,6 @@ from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
 import jaxtraj as jt  # first: jaxtraj pins NumPy's BLAS kernels
 
 import argparse
-import platform
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +28,7 @@ import numpy as np
 from jaxtraj._output import write_text
 from jaxtraj.ocp import build_nlp, constrain, initial_point
 from jaxtraj.uav import PATH_LEVELS
+from _machine import machine  # bench/, beside this script
 
 AMPLITUDES = (0.0, 1e-3, 1e-2, 1e-1)
 
@@ -85,7 +84,7 @@ def main() -> None:
         f"# Rank of the equality rows near hover ({args.world}, {args.guess} guess)\n\n"
         f"`python bench/bench_kkt_rank.py --world {args.world} --guess {args.guess} "
         f"--segments {' '.join(map(str, args.segments))}`, "
-        f"{platform.machine()}, Python {sys.version.split()[0]}. `amp`: noise added to `q_x, q_y, q_z` "
+        f"{machine()}. `amp`: noise added to `q_x, q_y, q_z` "
         "and 10 x that (rad/s) to the body rates at the free nodes; 0 is the guess itself. "
         "`deficiency`: singular values below 1e-9 of the largest.\n\n"
     )

@@ -13,9 +13,10 @@ solve of a shape pays the JIT compilation; the later ones must recompile nothing
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import time
+
+from _machine import machine  # bench/, beside this script
 
 import jaxtraj as jt
 
@@ -77,7 +78,7 @@ def main() -> None:
             rows.append(run(w, m, mesh, args.repeats))
             print(markdown(rows[-1:]).splitlines()[-1], flush=True)
     table = markdown(rows)
-    info = f"{platform.processor() or platform.machine()}, {platform.python_version()}, repeats={args.repeats}"
+    info = f"{machine()}, repeats={args.repeats}"
     print(table)
     print(f"\n({info}; {time.perf_counter() - start:.0f} s in all)")
     if args.markdown:

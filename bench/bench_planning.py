@@ -13,13 +13,13 @@ from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
 from jaxtraj.planning import GridMap, astar, lazy_theta_star, plan  # first: jaxtraj pins NumPy's BLAS kernels
 
 import argparse
-import platform
 import statistics
 import time
 
 import numpy as np
 
 from jaxtraj.worlds import available_worlds, load_world
+from _machine import machine  # bench/, beside this script
 
 
 def timed(fn, repeats):
@@ -57,7 +57,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for name, shape, algorithm, t, expansions, length, unit in rows:
         print(f"| {name} | {shape} | {algorithm} | {1e3 * t:.2f} | {expansions} | {length:.3f} {unit} |")
-    print(f"\n({platform.machine()}, Python {platform.python_version()}, median of {args.repeats} after a warm-up)")
+    print(f"\n({machine()}, median of {args.repeats} after a warm-up)")
 
 
 if __name__ == "__main__":

@@ -21,13 +21,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _machine import machine  # bench/, beside this script
 
 CHILD = """
 import json, sys, time
@@ -142,7 +142,7 @@ def main() -> None:
         sel = [r for r in rows if r["world"] == world and r["iterations"] > 0]
         fits[world] = (*fit(sel, "s_per_iteration"), *fit(sel, "first10_s_per_iteration"))
     text = markdown(rows, fits)
-    print(f"({platform.machine()}, Python {platform.python_version()}; max_iter {args.max_iter}, "
+    print(f"({machine()}; max_iter {args.max_iter}, "
           f"{args.time_limit:g} s cap per solve)\n\n{text}")  # fmt: skip
     if args.markdown:
         args.markdown.write_text(text + "\n")

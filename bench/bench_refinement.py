@@ -13,12 +13,13 @@ configuration in fresh processes without and with the persistent compilation cac
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+
+from _machine import machine  # bench/, beside this script
 
 from jaxtraj.ocp import RefinementSettings
 from jaxtraj.uav import markdown_table, paper_grid, run_config
@@ -51,7 +52,7 @@ def main() -> None:
         runs = [run_config(config, settings=settings)[0] for _ in range(args.repeats)]
         row = dict(runs[-1], total_s=statistics.median(r["total_s"] for r in runs))
         print(markdown_table([row], COLUMNS).splitlines()[-1], flush=True)
-    print(f"\n({platform.machine()}, Python {platform.python_version()}, median of {args.repeats}; one process)")
+    print(f"\n({machine()}, median of {args.repeats}; one process)")
     if args.cold:
         with tempfile.TemporaryDirectory() as cache:
             for label, where in (

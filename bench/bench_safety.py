@@ -20,9 +20,10 @@ the times (the other columns are deterministic on one machine).
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 from pathlib import Path
+
+from _machine import machine  # bench/, beside this script
 
 import jaxtraj as jt
 from jaxtraj.ocp import RefinementSettings, method_named
@@ -65,7 +66,7 @@ def main() -> None:
                 rows.append(run(world, method, variant, args.repeats))
                 print(rows[-1], flush=True)
     text = (
-        f"# Cost of safety\n\n{platform.processor() or platform.machine()}, median of {args.repeats} runs "
+        f"# Cost of safety\n\n{machine()}, median of {args.repeats} runs "
         f"(solve_s), position guess, tolerance 1e-2, at most 10 iterations.\n\n{markdown_table(rows, COLUMNS)}\n"
     )
     args.out.parent.mkdir(parents=True, exist_ok=True)

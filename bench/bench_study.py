@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import statistics
 import subprocess
@@ -33,6 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _machine import machine  # bench/, beside this script
+
 from jaxtraj._output import to_json, write_text
 from jaxtraj.ocp import RefinementSettings
 from jaxtraj.uav import TIMING_COLUMNS, Config, run_study
@@ -40,13 +41,6 @@ from jaxtraj.worlds import parse_seeds, suite_worlds
 
 LEVELS = ("position", "orientation", "angular_rate+control")
 METHODS = ("psm", "psem")
-
-
-def cpu_model() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or platform.machine()
 
 
 def cpu_times() -> list[int]:
@@ -136,8 +130,7 @@ def main() -> None:
     text = "\n".join([
         "# A study serially and on a Dask LocalCluster",
         "",
-        f"{time.strftime('%Y-%m-%d')}, {cpu_model()} ({platform.machine()}, {os.cpu_count()} cores), "
-        f"Python {platform.python_version()}; "
+        f"{time.strftime('%Y-%m-%d')}, {machine()}; "
         f"suite `{args.suite}` seeds {args.seeds} ({len(worlds)} worlds) x {', '.join(LEVELS)} x PSM, PSEM "
         f"= {len(configs)} runs; each capped at {args.ipopt_budget} IPOPT iterations (deterministic) and "
         f"{args.time_limit:g} s (safety net); persistent compilation cache on. The study ran "

@@ -30,8 +30,6 @@ from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
 import jaxtraj as jt  # first, as `jaxtraj plan` does: it pins NumPy's BLAS kernels and threads
 
 import argparse
-import os
-import platform
 import statistics
 import sys
 import time
@@ -42,6 +40,8 @@ try:
     import casadi as ca
 except ImportError:  # pragma: no cover
     sys.exit("bench_vs_casadi needs CasADi: pip install -e '.[bench]'")
+
+from _machine import machine  # bench/, beside this script
 
 from jaxtraj.ocp import DEFAULT_OPTIONS, build_nlp, initial_point, run_ipopt
 
@@ -224,11 +224,8 @@ def main() -> None:
                   f"of {sum(c[4] for c in mine)}")  # fmt: skip
         print(f"- all: jaxtraj {sum(c[2] for c in counts)}, CasADi {sum(c[3] for c in counts)} "
               f"of {sum(c[4] for c in counts)}")  # fmt: skip
-    machine = (
-        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi {ca.__version__}"
-    )
     print(
-        f"\n({machine}; {args.guess} guess; median of {args.repeats} solves; "
+        f"\n({machine()}, CasADi {ca.__version__}; {args.guess} guess; median of {args.repeats} solves; "
         f"{args.time_limit:g} s wall-time cap per solve)"
     )
 

@@ -21,7 +21,6 @@ from __future__ import annotations  # noqa: I001 (jaxtraj first, below)
 import jaxtraj as jt  # first, as `jaxtraj plan` does: it pins NumPy's BLAS kernels and threads
 
 import argparse
-import platform
 import time
 from pathlib import Path
 
@@ -29,6 +28,7 @@ import numpy as np
 
 from jaxtraj.ocp import RefinementSettings, dense_times, method_named
 from jaxtraj.worlds import load_world
+from _machine import machine  # bench/, beside this script
 
 WORLDS = ("forest", "orchard", "random_spheres")
 METHODS = ("psm", "psem")
@@ -107,15 +107,10 @@ def main() -> None:
                 rows.append(run(name, method, guess, args.time_limit, args.ipopt_budget, not args.no_dual_warm_start))
                 print(markdown(rows[-1:]).splitlines()[-1], flush=True)
     text = markdown(rows)
-    cpu = platform.processor() or platform.machine()
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if "model name" in line]
-        cpu = f"{len(models)}-core {models[0]} ({platform.machine()})" if models else cpu
     budget = "" if args.ipopt_budget is None else f", IPOPT budget {args.ipopt_budget} iterations"
     budget += ", dual warm start off" if args.no_dual_warm_start else ""
     ok = sum(r["ok"] for r in rows)
-    footer = f"\n\n{ok}/{len(rows)} ok; time limit {args.time_limit:g} s{budget} per plan; {cpu}.\n"
+    footer = f"\n\n{ok}/{len(rows)} ok; time limit {args.time_limit:g} s{budget} per plan; {machine()}.\n"
     print(text + footer)
     if args.out:
         args.out.write_text(text + footer)
