@@ -10,11 +10,13 @@ with ``--guess simple`` the simple guess on 15 and 30 points) with the same opti
 (``expand=True``, its fastest interpreted mode) and it computes its own exact Hessian.
 
 Reported per case: IPOPT status, iterations, objective and solve wall time of both, their
-ratio, and CasADi's set-up time (graph construction and derivative generation). Where both
-converged to different objectives, :func:`cross_check` restarts each from the other's
-solution to tell two local optima of the same NLP from a transcription mismatch. jaxtraj's
-one-off JIT compilation is excluded from its solve time (it is paid once per problem, see
-``bench_nlp.py``) and shown separately. Median of ``--repeats`` solves.
+ratio, where each solver's time per IPOPT iteration goes (its NLP functions — our callbacks'
+wall time, CasADi's ``t_wall_nlp_*`` statistics — against the rest of the solve, IPOPT's own work,
+mostly the linear system), and CasADi's set-up time (graph construction and derivative
+generation). Where both converged to different objectives, :func:`cross_check` restarts each
+from the other's solution to tell two local optima of the same NLP from a transcription
+mismatch. jaxtraj's one-off JIT compilation is excluded from its solve time (it is paid once
+per problem, see ``bench_nlp.py``) and shown separately. Median of ``--repeats`` solves.
 
 With ``--perturb K`` each case is also solved by both from ``K`` nearby starts, the scaled start
 point times ``1 + 1e-6 n`` (``n`` standard normal, seeded per start and shared by both), clipped
@@ -150,6 +152,20 @@ def casadi_converges(solver, z0: np.ndarray, bounds: dict) -> bool:
     return bool(solver.stats()["success"])
 
 
+def casadi_function_s(stats: dict) -> float:
+    """Wall seconds CasADi spent in its NLP functions (values, gradient, Jacobian, Hessian) in one solve."""
+    return sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_"))
+
+
+def split_ms(solves: list[tuple[float, float, int]]) -> str:
+    """``"functions + IPOPT"`` ms per IPOPT iteration, medians over ``(function s, solve s, iterations)``:
+    the time in the NLP's callbacks, and the rest of the solve (IPOPT's own work, mostly the linear
+    system)."""
+    functions = statistics.median(f / max(n, 1) for f, _, n in solves)
+    rest = statistics.median((t - f) / max(n, 1) for f, t, n in solves)
+    return f"{1e3 * functions:.1f} + {1e3 * rest:.1f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -163,8 +179,9 @@ def main() -> None:
     args = parser.parse_args()
     options = {**DEFAULT_OPTIONS, "max_wall_time": args.time_limit}
     print("| world | mesh | nodes | jaxtraj status | iter | J | solve [s] | CasADi status | iter | J | solve [s] "
-          "| CasADi/jaxtraj | rel. diff J | CasADi set-up [s] | jaxtraj compile [s] |")  # fmt: skip
-    print("|" + "---|" * 15)
+          "| CasADi/jaxtraj | rel. diff J | jaxtraj ms/it: functions + IPOPT | CasADi ms/it: functions + IPOPT "
+          "| CasADi set-up [s] | jaxtraj compile [s] |")  # fmt: skip
+    print("|" + "---|" * 17)
     notes, counts = [], []
     for world_name in args.worlds:
         world = jt.load_world(world_name)
@@ -194,13 +211,16 @@ def main() -> None:
             our_s = statistics.median(s.timings.solve_s for s in ours)
             their_s = statistics.median(t[0] for t in theirs)
             sol, (_, their_j, stats) = ours[-1], theirs[-1]
+            our_split = split_ms([(s.timings.callback_s, s.timings.solve_s, s.iterations) for s in ours])
+            their_split = split_ms([(casadi_function_s(t[2]), t[0], t[2]["iter_count"]) for t in theirs])
             their_status = stats["return_status"].replace("Maximum_WallTime_Exceeded", "wall-time cap")
             our_status = "converged" if sol.success else sol.message
             label = f"{method} {segments}x{points}" if segments > 1 else f"psm {points}"
             print(
                 f"| {world_name} | {label} | {mesh.n_nodes} | {our_status} | {sol.iterations} | {sol.objective:.6g} "
                 f"| {our_s:.3f} | {their_status} | {stats['iter_count']} | {their_j:.6g} | {their_s:.3f} "
-                f"| {their_s / our_s:.2f} | {abs(their_j - sol.objective) / abs(their_j):.1e} | {setup_s:.2f} "
+                f"| {their_s / our_s:.2f} | {abs(their_j - sol.objective) / abs(their_j):.1e} "
+                f"| {our_split} | {their_split} | {setup_s:.2f} "
                 f"| {ours[0].timings.compile_s:.2f} |",
                 flush=True,
             )
