@@ -253,6 +253,11 @@ class OCP:
         return np.isfinite(self.path_lower) | np.isfinite(self.path_upper)
 
     @property
+    def n_imposed(self) -> int:
+        """How many path rows the NLP may impose at one point: the :attr:`path_imposed` ones."""
+        return int(self.path_imposed.sum())
+
+    @property
     def nlp_path_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The bounds the NLP imposes on ``h`` at the nodes and check points, each ``(n_path,)``:
         ``path_lower + path_backoff`` and ``path_upper - path_backoff`` (infinite bounds stay)."""

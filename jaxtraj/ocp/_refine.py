@@ -36,8 +36,9 @@ far from the solution; later solves impose the rows that their guess, the previo
 comes within ``check_margin`` (at most the row margin) of there, and the active rows. The
 midpoints make the violation shallower (walls: 0.07) rather than impossible; with them the later
 solves pull the trajectory out (walls, every path level, PSM and PSEM: ok in 3–4 solves).
-Measured cost: a first NLP from a guess that runs through several obstacles is harder
-(random_columns from the simple guess ends at the time limit; ``interval_checks=0`` ends ok there).
+Measured cost when they landed: a first NLP from a guess that runs through several obstacles is
+harder (random_columns from the simple guess then ended at the time limit, and ended ok with
+``interval_checks=0``; ``bench/results/guess_levels.md`` has how it ends now).
 A problem may ask for more (``OCP.interval_checks``, which the setting overrides): the 3D
 worlds' problems use 3 (:data:`~jaxtraj.uav._problem.BOX_INTERVAL_CHECKS` says why).
 A problem may also have the NLP keep its rows inside their bounds by a margin
@@ -492,11 +493,8 @@ def _path_rows(
         return None, None
     breaks = mesh.break_fractions() * guess.tf
     row_margin = math.inf if first else _row_margin(problem, settings)
-    if math.isinf(row_margin):
-        mask = np.tile(problem.path_imposed, (mesh.n_nodes, 1))
-    else:
-        states, controls = guess.sample(mesh.node_times(breaks))
-        mask = near_rows(problem, np.concatenate([states, controls], axis=1), row_margin, active)
+    states, controls = guess.sample(mesh.node_times(breaks))
+    mask = near_rows(problem, np.concatenate([states, controls], axis=1), row_margin, active)
     mask, checks = required.place(mesh, breaks, mask)
     sample = lambda t: np.concatenate(guess.sample(t), axis=1)  # noqa: E731
     margin = math.inf if first else min(settings.check_margin, row_margin)  # first: see the module docstring

@@ -367,7 +367,7 @@ MAX_NLP_BYTES = 2 * 2**30
 
 def _node_path_rows(problem: OCP, mesh: Mesh, node_rows: np.ndarray | None) -> int:
     """Path rows at the nodes: those of the mask ``node_rows``, or every imposed row at every node."""
-    return int(problem.path_imposed.sum()) * mesh.n_nodes if node_rows is None else int(np.sum(node_rows))
+    return problem.n_imposed * mesh.n_nodes if node_rows is None else int(np.sum(node_rows))
 
 
 def nlp_bytes(problem: OCP, mesh: Mesh, *, node_rows: np.ndarray | None = None, check_rows: int = 0) -> int:

@@ -238,7 +238,7 @@ def check_plan(
     check_size(
         problem,
         Mesh.single(n_points),
-        check_rows=int(problem.path_imposed.sum()) * settings.checks_per_interval(problem) * (n_points - 1),
+        check_rows=problem.n_imposed * settings.checks_per_interval(problem) * (n_points - 1),
     )
     return problem, typed, n_points, attempts
 

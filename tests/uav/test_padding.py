@@ -36,7 +36,7 @@ def unpadded(problem, world):
 def test_padding_rows_are_inert_and_the_nlp_is_the_unpadded_one(name, rows, padded, rng):
     world = load_world(name)
     problem = uav_problem(world)
-    assert (problem.n_path, int(problem.path_imposed.sum())) == (padded, rows)
+    assert (problem.n_path, int(problem.path_imposed.sum()), problem.n_imposed) == (padded, rows, rows)
     pad = ~problem.path_imposed
     assert np.all(np.isinf(problem.path_lower[pad]) & np.isinf(problem.path_upper[pad]))
     plain = unpadded(problem, world)
