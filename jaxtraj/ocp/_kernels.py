@@ -25,6 +25,12 @@ no dynamics, no cost, and derivatives returned in the path variables alone (``n_
 and ``n_pv x n_pv`` per location, not ``n_w`` wide). In forest's PSM plan (213 check
 locations at 33 nodes in its fourth solve) that took the check rows' share of the callbacks
 from 5.1 to 3.6 s of a 161-iteration solve, in the same iterations.
+
+A problem's path rows may take **per-point parameters** (:attr:`~jaxtraj.ocp.OCP.path_locals`):
+NumPy computes them for each call's points (:meth:`NodeModel.locals_at`, which keeps the last
+ones per shape), and every kernel maps them over the points beside ``w``. Their shapes past the
+points' axis are fixed, so they compile nothing per mesh either. The UAV problem hands each
+point its nearest boxes (:mod:`jaxtraj.uav`).
 """
 
 from __future__ import annotations
@@ -61,6 +67,8 @@ class NodeModel:
     n_path: int
     #: the entries of ``w`` the path rows depend on, ascending (``None``: all of them)
     path_vars: tuple[int, ...] | None = None
+    #: per-point parameters of the path rows (:attr:`~jaxtraj.ocp.OCP.path_locals`), or ``None``
+    path_locals: Callable | None = None
 
     def split(self, w):
         return w[: self.n_states], w[self.n_states :]
@@ -73,11 +81,31 @@ class NodeModel:
         x, u = self.split(w)
         return self.running_cost(x, u, params)
 
-    def path(self, w, params):
+    def path(self, w, params, local):
+        """The path rows at one point, with its per-point parameters ``local`` (a dict, maybe empty)."""
         if self.path_constraints is None:
             return jnp.zeros((0,), dtype=w.dtype)
         x, u = self.split(w)
-        return self.path_constraints(x, u, params)
+        return self.path_constraints(x, u, {**params, **local} if local else params)
+
+    def locals_at(self, w: np.ndarray, params) -> dict:
+        """Per-point parameters at ``w`` ``(M, n_w)``: arrays with a leading axis ``M`` (``{}``: none).
+
+        The last result per shape of ``w`` is kept: IPOPT evaluates the values, the first and
+        the second derivatives at the same points, and the nodes and the check locations in turn.
+        """
+        if self.path_locals is None or self.path_constraints is None:
+            return {}
+        key = (self.path_locals, w.shape)
+        last = _LAST_LOCALS.get(key)
+        if last is not None and last[1] is params and np.array_equal(last[0], w):
+            return last[2]
+        local = {k: np.asarray(v) for k, v in self.path_locals(w, params).items()}
+        _LAST_LOCALS.pop(key, None)
+        _LAST_LOCALS[key] = (w.copy(), params, local)
+        while len(_LAST_LOCALS) > _KEPT_LOCALS:  # the oldest first
+            del _LAST_LOCALS[next(iter(_LAST_LOCALS))]
+        return local
 
     @property
     def path_indices(self) -> np.ndarray:
@@ -85,26 +113,32 @@ class NodeModel:
         nw = self.n_states + self.n_controls
         return np.arange(nw) if self.path_vars is None else np.asarray(self.path_vars)
 
-    def path_jacobian_in_vars(self, w, params):
+    def path_jacobian_in_vars(self, w, params, local):
         """``dh/dw`` in :attr:`path_indices` alone, ``(n_path, n_pv)``."""
         idx = self.path_indices
-        return jax.jacfwd(lambda v: self.path(w.at[idx].set(v), params))(w[idx])
+        return jax.jacfwd(lambda v: self.path(w.at[idx].set(v), params, local))(w[idx])
 
-    def path_hessian_in_vars(self, w, mu, params):
+    def path_hessian_in_vars(self, w, mu, params, local):
         """The Hessian of ``mu . h`` in :attr:`path_indices` alone, ``(n_pv, n_pv)``."""
         idx = self.path_indices
-        return jax.hessian(lambda v: mu @ self.path(w.at[idx].set(v), params))(w[idx])
+        return jax.hessian(lambda v: mu @ self.path(w.at[idx].set(v), params, local))(w[idx])
 
-    def path_jacobian(self, w, params):
+    def path_jacobian(self, w, params, local):
         """``dh/dw`` ``(n_path, n_w)``: :meth:`path_jacobian_in_vars`, zero in the other entries."""
-        sub = self.path_jacobian_in_vars(w, params)
+        sub = self.path_jacobian_in_vars(w, params, local)
         return jnp.zeros((self.n_path, w.shape[0]), w.dtype).at[:, self.path_indices].set(sub)
 
-    def path_hessian(self, w, mu, params):
+    def path_hessian(self, w, mu, params, local):
         """The Hessian ``(n_w, n_w)`` of ``mu . h``: :meth:`path_hessian_in_vars`, zero elsewhere."""
         idx = self.path_indices
-        sub = self.path_hessian_in_vars(w, mu, params)
+        sub = self.path_hessian_in_vars(w, mu, params, local)
         return jnp.zeros((w.shape[0], w.shape[0]), w.dtype).at[np.ix_(idx, idx)].set(sub)
+
+
+#: the last per-point parameters per (function, shape of ``w``): ``(w, params, local)``, at most
+#: :data:`_KEPT_LOCALS` of them (a refinement loop meets many shapes)
+_LAST_LOCALS: dict[tuple, tuple[np.ndarray, object, dict]] = {}
+_KEPT_LOCALS = 8
 
 
 def node_model(problem: OCP) -> NodeModel:
@@ -116,6 +150,7 @@ def node_model(problem: OCP) -> NodeModel:
         problem.n_states,
         problem.n_controls,
         problem.n_path,
+        path_locals=problem.path_locals,
     )
     return replace(full, path_vars=_cached_path_vars(problem, full))
 
@@ -147,64 +182,72 @@ def _cached_path_vars(problem: OCP, full: NodeModel) -> tuple[int, ...] | None:
 
 
 @partial(jax.jit, static_argnums=0)
-def _values(model: NodeModel, w, params):
+def _values(model: NodeModel, w, params, local):
     return (
         jax.vmap(model.f, in_axes=(0, None))(w, params),
         jax.vmap(model.cost, in_axes=(0, None))(w, params),
-        jax.vmap(model.path, in_axes=(0, None))(w, params),
+        jax.vmap(model.path, in_axes=(0, None, 0))(w, params, local),
     )
 
 
 @partial(jax.jit, static_argnums=0)
-def _first(model: NodeModel, w, params):
+def _first(model: NodeModel, w, params, local):
     f = jax.vmap(model.f, in_axes=(0, None))(w, params)
     jf = jax.vmap(jax.jacfwd(model.f), in_axes=(0, None))(w, params)
     cost, grad_cost = jax.vmap(jax.value_and_grad(model.cost), in_axes=(0, None))(w, params)
-    jh = jax.vmap(model.path_jacobian, in_axes=(0, None))(w, params)
+    jh = jax.vmap(model.path_jacobian, in_axes=(0, None, 0))(w, params, local)
     return f, jf, cost, grad_cost, jh
 
 
 @partial(jax.jit, static_argnums=0)
-def _second(model: NodeModel, w, cost_weight, dyn_weight, path_weight, params):
+def _second(model: NodeModel, w, cost_weight, dyn_weight, path_weight, params, local):
     def lagrangian(w_j, a_j, lam_j):
         return a_j * model.cost(w_j, params) + lam_j @ model.f(w_j, params)
 
     hess = jax.vmap(jax.hessian(lagrangian))(w, cost_weight, dyn_weight)
-    hess = hess + jax.vmap(model.path_hessian, in_axes=(0, 0, None))(w, path_weight, params)
+    hess = hess + jax.vmap(model.path_hessian, in_axes=(0, 0, None, 0))(w, path_weight, params, local)
     jf = jax.vmap(jax.jacfwd(model.f), in_axes=(0, None))(w, params)
     grad_cost = jax.vmap(jax.grad(model.cost), in_axes=(0, None))(w, params)
     return hess, jf, grad_cost
 
 
 @partial(jax.jit, static_argnums=0)
-def _path_values(model: NodeModel, w, params):
-    return (jax.vmap(model.path, in_axes=(0, None))(w, params),)
+def _path_values(model: NodeModel, w, params, local):
+    return (jax.vmap(model.path, in_axes=(0, None, 0))(w, params, local),)
 
 
 @partial(jax.jit, static_argnums=0)
-def _path_first(model: NodeModel, w, params):
-    return (jax.vmap(model.path_jacobian_in_vars, in_axes=(0, None))(w, params),)
+def _path_first(model: NodeModel, w, params, local):
+    return (jax.vmap(model.path_jacobian_in_vars, in_axes=(0, None, 0))(w, params, local),)
 
 
 @partial(jax.jit, static_argnums=0)
-def _path_second(model: NodeModel, w, path_weight, params):
-    return (jax.vmap(model.path_hessian_in_vars, in_axes=(0, 0, None))(w, path_weight, params),)
+def _path_second(model: NodeModel, w, path_weight, params, local):
+    return (jax.vmap(model.path_hessian_in_vars, in_axes=(0, 0, None, 0))(w, path_weight, params, local),)
+
+
+def _pad_rows(a: np.ndarray, n_pad: int) -> np.ndarray:
+    """``a`` with its last row repeated ``n_pad`` times."""
+    return np.concatenate([a, np.repeat(a[-1:], n_pad, axis=0)])
 
 
 def _chunked(kernel, model: NodeModel, per_node: list[np.ndarray], params) -> list[np.ndarray]:
-    """Evaluate ``kernel(model, *chunk, params)`` over all nodes, CHUNK at a time.
+    """Evaluate ``kernel(model, *chunk, params, local)`` over all nodes, CHUNK at a time.
 
-    The first array is ``w`` (padded by repeating its last row, always a valid point);
-    the others are multipliers (padded with zeros).
+    The first array is ``w`` (padded by repeating its last row, always a valid point), and so
+    are the path rows' per-point parameters ``local`` (:meth:`NodeModel.locals_at`); the other
+    arrays are multipliers (padded with zeros).
     """
     n = per_node[0].shape[0]
     n_pad = -n % CHUNK
-    padded = [np.concatenate([per_node[0], np.repeat(per_node[0][-1:], n_pad, axis=0)])]
+    padded = [_pad_rows(per_node[0], n_pad)]
     padded += [np.concatenate([a, np.zeros((n_pad,) + a.shape[1:])]) for a in per_node[1:]]
+    local = {k: _pad_rows(v, n_pad) for k, v in model.locals_at(per_node[0], params).items()}
     pieces = []
     for start in range(0, n + n_pad, CHUNK):
         chunk = [a[start : start + CHUNK] for a in padded]  # NumPy straight into the compiled kernel
-        pieces.append([np.asarray(o) for o in kernel(model, *chunk, params)])
+        local_chunk = {k: v[start : start + CHUNK] for k, v in local.items()}
+        pieces.append([np.asarray(o) for o in kernel(model, *chunk, params, local_chunk)])
     return [np.concatenate(parts)[:n] for parts in zip(*pieces)]
 
 

@@ -19,7 +19,7 @@ only in numbers share compiled code.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,6 +84,14 @@ class OCP:
             and still matter: the refinement loop leaves rows farther than this out of the NLP
             until a solution approaches them (:class:`~jaxtraj.ocp.RefinementSettings`
             ``row_margin``); ``inf`` (default) imposes every row everywhere.
+        path_locals: ``locals(w, params) -> {name: (M, ...) array}`` or ``None``: per-point
+            parameters of the path rows, computed in NumPy (outside the compiled kernels) for
+            the points ``w`` ``(M, n_w)`` at which the rows are evaluated; ``path_constraints``
+            then finds them in its ``params`` (a mapping) beside the shared entries, each
+            without its leading axis. They may only save work: the rows, and their
+            derivatives, must be those of ``params`` alone (to rounding). The UAV problem
+            hands each point the boxes near it (:mod:`jaxtraj.uav`). The arrays' shapes past
+            the leading axis must not depend on ``M``.
         interval_checks: check points inside every node interval that the refinement loop
             imposes the path rows at on every solve (:class:`~jaxtraj.ocp.RefinementSettings`
             ``interval_checks``, which overrides it); 1 (default): the midpoint.
@@ -124,6 +132,7 @@ class OCP:
     path_lower: Any = None
     path_upper: Any = None
     path_margin: float = np.inf
+    path_locals: Callable[[np.ndarray, Any], Mapping[str, np.ndarray]] | None = None
     interval_checks: int = 1
     path_backoff: Any = None
     tf_bounds: tuple[float, float] = (0.0, np.inf)
@@ -207,6 +216,8 @@ class OCP:
             if len(out.shape) != 1:
                 raise ValueError(f"path_constraints must return a vector, returned shape {out.shape}")
             n_path = out.shape[0]
+        if self.path_locals is not None and not (callable(self.path_locals) and isinstance(self.params, Mapping)):
+            raise ValueError("path_locals must be a function, and params a mapping that its arrays can join")
         set_("n_path", n_path)
         set_("path_lower", _vector("path_lower", self.path_lower, n_path, 0.0))
         set_("path_upper", _vector("path_upper", self.path_upper, n_path, np.inf))

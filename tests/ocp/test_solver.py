@@ -6,6 +6,7 @@ import pytest
 from helpers import double_integrator
 
 from jaxtraj import OCP, Guess, Mesh, solve
+from jaxtraj.ocp import build_nlp
 
 
 @pytest.mark.parametrize("mesh", [Mesh.single(5), Mesh.single(12), Mesh((4, 5, 6))], ids=["N5", "N12", "3seg"])
@@ -143,6 +144,8 @@ ROW = lambda x, u, p: x[:1]  # noqa: E731
         (dict(path_constraints=ROW, path_backoff=np.inf), "path_backoff must be finite, >= 0"),
         (dict(path_constraints=ROW, path_backoff=[0.1, 0.1]), "path_backoff must have 1 entries"),
         (dict(path_constraints=ROW, path_upper=0.1, path_backoff=0.06), "keep path_lower \\+ backoff <= path_upper"),
+        (dict(path_constraints=ROW, params={}, path_locals=3), "path_locals must be a function"),
+        (dict(path_constraints=ROW, path_locals=lambda w, p: {}), "params a mapping"),
     ],
 )
 def test_bad_problem_definitions_raise(kwargs, message):
@@ -170,3 +173,33 @@ def test_segments_share_their_junction_nodes():
     mesh = Mesh((4, 5, 6))
     assert [mesh.segment_nodes(k) for k in range(3)] == [slice(0, 4), slice(3, 8), slice(7, 13)]
     assert mesh.segment_nodes(2).stop == mesh.n_nodes
+
+
+def test_path_locals_reach_the_rows_once_per_point_set():
+    # a row reading a per-point parameter: h = x_0 - c, c = 0.25 shared, or per point from path_locals
+    calls = []
+
+    def locals_(w, p):
+        calls.append(len(w))
+        return {"c": np.full(len(w), 0.25)}
+
+    row = lambda x, u, p: x[:1] - p["c"]  # noqa: E731
+    plain = double_integrator(path_constraints=row, params={"c": jnp.asarray(0.25)}, path_lower=[-1.0])
+    local = double_integrator(path_constraints=row, params={"c": jnp.asarray(0.25)}, path_lower=[-1.0],
+                              path_locals=locals_)  # fmt: skip
+    mesh = Mesh.single(7)
+    ours, theirs = build_nlp(local, mesh, 2.0), build_nlp(plain, mesh, 2.0)
+    z = np.linspace(0.1, 0.9, ours.n_variables)
+    lam = np.linspace(-1.0, 1.0, ours.n_constraints)
+    for a, b in zip(
+        [*ours.objective_and_constraints(z), *ours.gradient_and_jacobian(z), ours.hessian(z, lam, 1.0)],
+        [*theirs.objective_and_constraints(z), *theirs.gradient_and_jacobian(z), theirs.hessian(z, lam, 1.0)],
+    ):
+        np.testing.assert_array_equal(a, b)
+    assert 7 in calls  # at the 7 nodes
+    before = len(calls)
+    ours.objective_and_constraints(z)
+    ours.gradient_and_jacobian(z)
+    assert len(calls) == before  # the same points: kept
+    ours.objective_and_constraints(z + 0.01)
+    assert len(calls) == before + 1  # new points: computed anew
