@@ -56,6 +56,25 @@ Where we differ from the paper's literal NLP, and why:
   rows and takes 0.026 s per IPOPT iteration. The twelve 3D plans, run side by side with a row
   per box: 0.65x the time in all (median plan 53 s against 98 s), 3985 IPOPT iterations against
   3915, all ok (``bench/results/worlds_3d.md``).
+* **Nearest boxes (3D).** Evaluated over every (padded) box, the shared row costs each node and
+  check point 128 smooth distances and their derivatives, most of which cannot change it: a box
+  more than about ``37 eps`` beyond the nearest adds less than one rounding unit to the smooth
+  minimum. So each point's row sums only its :data:`BOX_NEAREST` nearest shared boxes, chosen
+  in NumPy before each kernel call by their exact excess ``d_o - R_o``
+  (:func:`nearest_boxes`, the problem's :attr:`~jaxtraj.ocp.OCP.path_locals`). The row is the
+  same function: the smooth excess lies within :data:`BOX_ORDER_SLACK` of the exact one that
+  ranks the boxes, so the boxes left out can lower the smooth minimum by at most
+  ``b = eps log(1 + n_left exp(-(g - BOX_ORDER_SLACK) / eps))``, ``g`` the gap between the
+  nearest box and the first one left out, and the row subtracts ``b``. It therefore never lies
+  above the row of every box (a satisfied row keeps every box's distance) and at most ``b``
+  below it. On the shipped worlds ``b`` is below 1e-18 m wherever it was sampled, and the rows
+  and their derivatives agree with every box's to rounding (``tests/worlds/test_boxes.py``).
+  Only where more than :data:`BOX_NEAREST` boxes are about equally near does ``b`` matter, and
+  there it is the small price of a row that stays safe. Per 2000 points near the boxes, the
+  path Hessian kernel took 27-30 ms against 83-113 ms with every box. The twelve 3D plans
+  (``bench/results/worlds_3d.md``), against the code before run right after on the same hour:
+  165 s against 218 s, 3998 IPOPT iterations against 3957 (the rounding moved each plan's
+  iteration path), all 12 under 30 s against 10 (2-core AMD EPYC).
 * **Backoff (3D).** The optimiser imposes a row at the nodes and check points only, and the
   interpolant bulges between them; the dense check then fails it by a hair (random_spheres:
   the last solves of a plan hovered at 1.1-1.9 mm of excess, each re-solve's new check row moving
@@ -144,6 +163,11 @@ BOX_BACKOFF = 3 * CLEARANCE_TOLERANCE
 MIN_PADDED = 8
 #: how far (m, on every axis) beyond the world's position bounds the padding obstacles sit
 FAR_M = 1e4
+#: shared boxes whose smooth excess each point's shared row sums (module docstring, "Nearest boxes")
+BOX_NEAREST = 16
+#: bound (m) on how far the smooth excess ``D_o - R_o`` and the exact one ``d_o - R_o`` that ranks
+#: the boxes can differ between two boxes (``D_o - d_o`` lies in ``[-eps / 2, 4.7 eps]``)
+BOX_ORDER_SLACK = 6 * boxes.SMOOTHING_M
 
 
 def running_cost(x, u, p):
@@ -183,19 +207,52 @@ def smooth_box_distance(position, centres, halves, smoothing=boxes.SMOOTHING_M):
     return outside - inside
 
 
-def _box_excess(x, p):
-    """``D_o - R_o`` of every box at the position of ``x``, ``(n,)`` (m)."""
-    return smooth_box_distance(x, p["box_centres"], p["box_halves"], p["box_smoothing"]) - p["box_radius"]
+def _box_excess(position, p, index):
+    """``D_o - R_o`` (m) at ``position`` ``(3,)`` of the boxes ``index`` ``(k,)``, ``(k,)``."""
+    return (
+        smooth_box_distance(position, p["box_centres"][index], p["box_halves"][index], p["box_smoothing"])
+        - p["box_radius"][index]
+    )
+
+
+def nearest_boxes(w: np.ndarray, p) -> dict[str, np.ndarray]:
+    """The 3D rows' per-point parameters (:attr:`~jaxtraj.ocp.OCP.path_locals`) at the points ``w``
+    ``(M, n_w)``: ``box_near`` ``(M, BOX_NEAREST)``, the indices of the shared boxes with the
+    smallest exact excess ``d_o - R_o`` (``d_o`` the exact signed distance), and ``box_bound``
+    ``(M,)`` (m), the most that the shared boxes left out can lower the smooth minimum
+    (module docstring, "Nearest boxes")."""
+    position = np.asarray(w, dtype=float)[:, :3]
+    centres, halves = np.asarray(p["box_centres"]), np.asarray(p["box_halves"])
+    outside, inside = 0.0, -np.inf
+    for axis in range(3):  # q = |y| - h per axis, (M, n) at a time
+        q = np.abs(position[:, axis, None] - centres[None, :, axis]) - halves[None, :, axis]
+        outside = outside + np.maximum(q, 0.0) ** 2
+        inside = np.maximum(inside, q)
+    exact = np.sqrt(outside) + np.minimum(inside, 0.0)
+    key = np.where(np.asarray(p["box_shared"]) > 0, exact - np.asarray(p["box_radius"]), np.inf)
+    order = np.argpartition(key, BOX_NEAREST, axis=1)
+    nearest = key.min(axis=1)
+    following = np.take_along_axis(key, order[:, BOX_NEAREST : BOX_NEAREST + 1], axis=1)[:, 0]
+    eps = float(p["box_smoothing"])
+    with np.errstate(invalid="ignore"):  # inf - inf: no shared box left out
+        gap = np.where(np.isinf(following), np.inf, following - nearest)
+    left_out = (key.shape[1] - BOX_NEAREST) * np.exp(-np.maximum(gap - BOX_ORDER_SLACK, 0.0) / eps)
+    return {"box_near": order[:, :BOX_NEAREST].astype(np.int32), "box_bound": eps * np.log1p(left_out)}
 
 
 def _box_constraints(x, u, p):
     """A 3D world's rows, ``(1 + n_own,)`` (m): the smooth minimum over the shared boxes of
-    ``D_o - R_o`` (module docstring, "One row for many boxes"), then ``D_o - R_o`` of each box
-    with a row of its own (``p["box_own"]``)."""
-    excess = _box_excess(x, p)
+    ``D_o - R_o`` (module docstring, "One row for many boxes"), over each point's nearest boxes
+    where :func:`nearest_boxes` has chosen them (``p["box_near"]``; "Nearest boxes"), then
+    ``D_o - R_o`` of each box with a row of its own (``p["box_own"]``)."""
     eps = p["box_smoothing"]
-    shared = -eps * jax.nn.logsumexp(-excess / eps, b=p["box_shared"])
-    return jnp.concatenate([shared[None], excess[p["box_own"]]])
+    position = x[:3]
+    if "box_near" in p:
+        index, bound = p["box_near"], p["box_bound"]
+    else:
+        index, bound = jnp.arange(p["box_centres"].shape[0]), 0.0
+    shared = -eps * jax.nn.logsumexp(-_box_excess(position, p, index) / eps, b=p["box_shared"][index]) - bound
+    return jnp.concatenate([shared[None], _box_excess(position, p, p["box_own"])])
 
 
 def _norm_constraint(x, u, p):
@@ -292,6 +349,7 @@ def uav_problem(
         path_upper=path_upper,
         path_backoff=path_backoff,
         path_margin=BOX_ROW_MARGIN if world.boxes is not None else np.inf,
+        path_locals=nearest_boxes if "box_centres" in params and len(params["box_centres"]) > BOX_NEAREST else None,
         interval_checks=BOX_INTERVAL_CHECKS if world.boxes is not None else 1,
         tf_bounds=(tf_min, model.tf_max),
         tf_guess=min(2.0 * tf_min, model.tf_max) if tf_min > 0 else None,

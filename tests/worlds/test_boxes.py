@@ -274,3 +274,45 @@ def test_pillar_world_is_planned_clear_of_the_boxes_on_the_dense_trajectory():
     assert gap.min() >= -1e-3  # the stop rule's tolerance, on the exact cell boxes
     assert result.measures["min_clearance_dense"] == pytest.approx(gap.min(), abs=1e-6)
     assert result.measures["path_rows"] < sol.mesh.n_nodes * len(world.boxes)  # rows pruned
+
+
+@pytest.mark.parametrize("name", WORLDS_3D)
+def test_nearest_boxes_leave_the_rows_and_their_derivatives_as_with_every_box(name, rng):
+    from jaxtraj.ocp import _kernels as kernels
+
+    world = load_world(name)
+    problem = uav_problem(world)
+    assert problem.path_locals is uav.nearest_boxes and len(problem.params["box_centres"]) > uav.BOX_NEAREST
+    every = replace(problem, path_locals=None)
+    w = np.zeros((600, 17))
+    w[:, :3] = near_boxes(world, rng, 600)
+    w[:, 6] = 1.0
+    mu = rng.random((600, problem.n_path))
+    local = uav.nearest_boxes(w, problem.params)
+    assert local["box_near"].shape == (600, uav.BOX_NEAREST)
+    assert local["box_bound"].max() < 1e-18  # the left-out boxes add nothing that rounding keeps
+    for kernel, args in [(kernels.path_values, ()), (kernels.path_first, ()), (kernels.path_second, (mu,))]:
+        ours = kernel(kernels.node_model(problem), w, *args, problem.params)
+        theirs = kernel(kernels.node_model(every), w, *args, problem.params)
+        np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(theirs).max()))
+
+
+def test_many_boxes_equally_near_keep_the_shared_row_below_the_one_of_every_box():
+    # the 48 images of one box under the cube's symmetries (axis permutations and sign flips): all
+    # equally near the origin, three times as many as a point's shared row sums
+    from itertools import permutations, product
+
+    centres = np.array([np.multiply(p, s) for p in permutations([0.3, 0.2, 0.1]) for s in product([1, -1], repeat=3)])
+    n = len(centres)
+    assert n == 48 > 2 * uav.BOX_NEAREST
+    b = boxes.Boxes(lower_cells=np.zeros((n, 3), int), upper_cells=np.zeros((n, 3), int), centres=centres,
+                    halves=np.full((n, 3), 0.04), required=np.full(n, 0.07), relaxed=np.zeros(n, bool))  # fmt: skip
+    params, _, _ = uav._box_params(b, [np.array([3.0, 0, 0]), np.array([-3.0, 0, 0])], 1e4)
+    eps = boxes.SMOOTHING_M
+    for position in (np.zeros(3), np.array([1e-4, -2e-4, 5e-5])):
+        x = jnp.asarray(quadrotor.hover_state(position))
+        local = uav.nearest_boxes(np.asarray(x)[None], params)
+        assert local["box_bound"][0] > eps  # the boxes left out are as near as those chosen
+        mine = uav._box_constraints(x, jnp.zeros(4), {**params, **{k: v[0] for k, v in local.items()}})
+        every = uav._box_constraints(x, jnp.zeros(4), params)
+        assert every[0] - local["box_bound"][0] - 1e-15 <= mine[0] <= every[0] + 1e-15  # never above it: safe
