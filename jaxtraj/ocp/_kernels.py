@@ -35,6 +35,7 @@ point its nearest boxes (:mod:`jaxtraj.uav`).
 
 from __future__ import annotations
 
+import threading
 import time
 import weakref
 from collections.abc import Callable
@@ -101,10 +102,11 @@ class NodeModel:
         if last is not None and last[1] is params and np.array_equal(last[0], w):
             return last[2]
         local = {k: np.asarray(v) for k, v in self.path_locals(w, params).items()}
-        _LAST_LOCALS.pop(key, None)
-        _LAST_LOCALS[key] = (w.copy(), params, local)
-        while len(_LAST_LOCALS) > _KEPT_LOCALS:  # the oldest first
-            del _LAST_LOCALS[next(iter(_LAST_LOCALS))]
+        with _LOCALS_LOCK:  # solves in threads share the cache
+            _LAST_LOCALS.pop(key, None)
+            _LAST_LOCALS[key] = (w.copy(), params, local)
+            while len(_LAST_LOCALS) > _KEPT_LOCALS:  # the oldest first
+                del _LAST_LOCALS[next(iter(_LAST_LOCALS))]
         return local
 
     @property
@@ -139,6 +141,7 @@ class NodeModel:
 #: :data:`_KEPT_LOCALS` of them (a refinement loop meets many shapes)
 _LAST_LOCALS: dict[tuple, tuple[np.ndarray, object, dict]] = {}
 _KEPT_LOCALS = 8
+_LOCALS_LOCK = threading.Lock()
 
 
 def node_model(problem: OCP) -> NodeModel:
