@@ -125,6 +125,7 @@ __all__ = [
     "uav_problem",
     "clearance",
     "keep_out_excess",
+    "nearest_boxes",
     "quaternion_norm_error",
     "DEFAULT_TIME_WEIGHT",
     "CLEARANCE_TOLERANCE",

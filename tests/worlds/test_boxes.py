@@ -276,6 +276,21 @@ def test_pillar_world_is_planned_clear_of_the_boxes_on_the_dense_trajectory():
     assert result.measures["path_rows"] < sol.mesh.n_nodes * len(world.boxes)  # rows pruned
 
 
+def test_smooth_and_exact_box_excess_differ_by_less_than_the_ranking_slack(rng):
+    # what nearest_boxes relies on: D_o - d_o within [-eps / 2, 4.7 eps] (d_o the exact signed
+    # distance), inside the boxes and out, for boxes of the smallest cell the smoothing allows
+    eps = boxes.SMOOTHING_M
+    for half in (np.full(3, boxes.MIN_CELL_M / 2), np.array([0.05, 0.05, 0.4])):
+        r = rng.uniform(-1.0, 1.0, (20000, 3)) * (half + 0.05)
+        q = np.abs(r) - half
+        exact = np.sqrt(np.sum(np.maximum(q, 0.0) ** 2, axis=1)) + np.minimum(q.max(axis=1), 0.0)
+        halves = jnp.asarray(half[None])
+        smooth = np.asarray(jax.vmap(lambda p, h=halves: smooth_box_distance(p, jnp.zeros((1, 3)), h))(r))
+        gap = smooth[:, 0] - exact
+        assert gap.min() >= -eps / 2 - 1e-15 and gap.max() <= 4.7 * eps
+    assert uav.BOX_ORDER_SLACK >= 4.7 * eps + eps / 2
+
+
 @pytest.mark.parametrize("name", WORLDS_3D)
 def test_nearest_boxes_leave_the_rows_and_their_derivatives_as_with_every_box(name, rng):
     from jaxtraj.ocp import _kernels as kernels
