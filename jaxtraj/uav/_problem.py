@@ -209,7 +209,8 @@ def smooth_box_distance(position, centres, halves, smoothing=boxes.SMOOTHING_M):
 
 
 def _box_excess(position, p, index):
-    """``D_o - R_o`` (m) at ``position`` ``(3,)`` of the boxes ``index`` ``(k,)``, ``(k,)``."""
+    """``D_o - R_o`` (m) at ``position`` ``(3,)`` of the boxes ``index`` (``(k,)`` indices, or a
+    slice), one per box."""
     return (
         smooth_box_distance(position, p["box_centres"][index], p["box_halves"][index], p["box_smoothing"])
         - p["box_radius"][index]
@@ -222,14 +223,8 @@ def nearest_boxes(w: np.ndarray, p) -> dict[str, np.ndarray]:
     smallest exact excess ``d_o - R_o`` (``d_o`` the exact signed distance), and ``box_bound``
     ``(M,)`` (m), the most that the shared boxes left out can lower the smooth minimum
     (module docstring, "Nearest boxes")."""
-    position = np.asarray(w, dtype=float)[:, :3]
-    centres, halves = np.asarray(p["box_centres"]), np.asarray(p["box_halves"])
-    outside, inside = 0.0, -np.inf
-    for axis in range(3):  # q = |y| - h per axis, (M, n) at a time
-        q = np.abs(position[:, axis, None] - centres[None, :, axis]) - halves[None, :, axis]
-        outside = outside + np.maximum(q, 0.0) ** 2
-        inside = np.maximum(inside, q)
-    exact = np.sqrt(outside) + np.minimum(inside, 0.0)
+    position = np.asarray(w, dtype=float)[:, None, :3]
+    exact = boxes.signed_distance(position, np.asarray(p["box_centres"])[None], np.asarray(p["box_halves"])[None])
     key = np.where(np.asarray(p["box_shared"]) > 0, exact - np.asarray(p["box_radius"]), np.inf)
     order = np.argpartition(key, BOX_NEAREST, axis=1)
     nearest = key.min(axis=1)
@@ -251,7 +246,7 @@ def _box_constraints(x, u, p):
     if "box_near" in p:
         index, bound = p["box_near"], p["box_bound"]
     else:
-        index, bound = jnp.arange(p["box_centres"].shape[0]), 0.0
+        index, bound = slice(None), 0.0
     shared = -eps * jax.nn.logsumexp(-_box_excess(position, p, index) / eps, b=p["box_shared"][index]) - bound
     return jnp.concatenate([shared[None], _box_excess(position, p, p["box_own"])])
 

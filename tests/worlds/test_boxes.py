@@ -276,14 +276,25 @@ def test_pillar_world_is_planned_clear_of_the_boxes_on_the_dense_trajectory():
     assert result.measures["path_rows"] < sol.mesh.n_nodes * len(world.boxes)  # rows pruned
 
 
+def test_signed_box_distance_is_the_depth_inside_and_the_distance_outside(rng):
+    half = np.full(3, 0.5)
+    points = np.array([[0.0, 0, 0], [0.2, 0, 0], [0.1, -0.4, 0.3], [1.5, 0, 0], [1.5, -1.5, 0], [0.5, 0, 0]])
+    np.testing.assert_allclose(boxes.signed_distance(points, np.zeros(3), half),
+                               [-0.5, -0.3, -0.1, 1.0, math.sqrt(2), 0.0], atol=1e-15)  # fmt: skip
+    # the unsigned distance is its positive part, bit for bit the norm of the outside excess
+    r = rng.normal(size=(500, 1, 3))
+    centres, halves = rng.normal(size=(40, 3)), rng.uniform(0.01, 0.5, (40, 3))
+    norm = np.linalg.norm(np.maximum(np.abs(r - centres) - halves, 0.0), axis=-1)
+    np.testing.assert_array_equal(boxes.exact_distance(r, centres, halves), norm)
+
+
 def test_smooth_and_exact_box_excess_differ_by_less_than_the_ranking_slack(rng):
     # what nearest_boxes relies on: D_o - d_o within [-eps / 2, 4.7 eps] (d_o the exact signed
     # distance), inside the boxes and out, for boxes of the smallest cell the smoothing allows
     eps = boxes.SMOOTHING_M
     for half in (np.full(3, boxes.MIN_CELL_M / 2), np.array([0.05, 0.05, 0.4])):
         r = rng.uniform(-1.0, 1.0, (20000, 3)) * (half + 0.05)
-        q = np.abs(r) - half
-        exact = np.sqrt(np.sum(np.maximum(q, 0.0) ** 2, axis=1)) + np.minimum(q.max(axis=1), 0.0)
+        exact = boxes.signed_distance(r, np.zeros(3), half)
         halves = jnp.asarray(half[None])
         smooth = np.asarray(jax.vmap(lambda p, h=halves: smooth_box_distance(p, jnp.zeros((1, 3)), h))(r))
         gap = smooth[:, 0] - exact
