@@ -4,7 +4,8 @@ Fixed-mesh solves of K segments of 15 points (K = 3, 6, 12, 24, 48, 96 by defaul
 and random_columns from the position guess (clipped into the bounds), each capped at
 ``--max-iter`` IPOPT iterations and ``--time-limit`` s of IPOPT wall time. Each solve runs in a
 subprocess with a hard timeout (a single late iteration can take minutes where MUMPS storms on
-delayed pivots; IPOPT checks its wall-time cap only between iterations), streaming every
+delayed pivots, as it did under IPOPT's default scaling, ``mumps_scaling = 77``; IPOPT checks its
+wall-time cap only between iterations), streaming every
 iteration's elapsed time, so a killed solve still reports the iterations it finished.
 
 Reported per solve: iterations done, time per iteration (mean, and over the first 10), the

@@ -6,7 +6,7 @@ weights, break-time map, bounds, constraint order and time rows, the UAV dynamic
 criterion with the time weight and scaled obstacle rows re-written in CasADi SX — and both start
 IPOPT from the same point (the position guess through the world's stored Lazy Theta* path, or
 with ``--guess simple`` the simple guess on 15 and 30 points) with the same options
-(:data:`jaxtraj.ocp.DEFAULT_OPTIONS`, MUMPS). CasADi's functions are expanded to SX
+(:func:`jaxtraj.ocp.default_options`, MUMPS). CasADi's functions are expanded to SX
 (``expand=True``, its fastest interpreted mode) and it computes its own exact Hessian.
 
 Reported per case: IPOPT status, iterations, objective and solve wall time of both, their
@@ -45,7 +45,7 @@ except ImportError:  # pragma: no cover
 
 from _machine import machine  # bench/, beside this script
 
-from jaxtraj.ocp import DEFAULT_OPTIONS, build_nlp, initial_point, run_ipopt
+from jaxtraj.ocp import build_nlp, default_options, initial_point, run_ipopt
 
 CASES = [("psm", 1, 15), ("psm", 1, 30), ("psm", 1, 60), ("psem", 4, 15), ("psem", 8, 15)]
 #: the convergence comparison from the simple guess (``--guess simple``): 15 and 30 points
@@ -117,7 +117,7 @@ def cross_check(nlp, solver, ours, theirs, bounds) -> str:
     z_theirs = np.asarray(theirs["x"]).ravel()
     lam_x = np.asarray(theirs["lam_x"]).ravel()
     mult = (np.asarray(theirs["lam_g"]).ravel(), np.maximum(-lam_x, 0.0), np.maximum(lam_x, 0.0))
-    ours_there = run_ipopt(nlp, z_theirs, DEFAULT_OPTIONS, multipliers=mult)
+    ours_there = run_ipopt(nlp, z_theirs, multipliers=mult)
     z_ours = nlp.pack(ours.states, ours.controls, ours.break_times[1:])
     theirs_here = solver(x0=z_ours, lam_g0=ours.multipliers[0], **bounds)
     j_ours, j_theirs = ours.objective, float(theirs["f"])
@@ -177,7 +177,7 @@ def main() -> None:
     parser.add_argument("--perturb", type=int, default=0, metavar="K",
                         help="also solve each case from K nearby starts and count the converged solves")  # fmt: skip
     args = parser.parse_args()
-    options = {**DEFAULT_OPTIONS, "max_wall_time": args.time_limit}
+    options = {"max_wall_time": args.time_limit}  # over default_options(nlp), for both solvers
     print("| world | mesh | nodes | jaxtraj status | iter | J | solve [s] | CasADi status | iter | J | solve [s] "
           "| CasADi/jaxtraj | rel. diff J | jaxtraj ms/it: functions + IPOPT | CasADi ms/it: functions + IPOPT "
           "| CasADi set-up [s] | jaxtraj compile [s] |")  # fmt: skip
@@ -199,7 +199,7 @@ def main() -> None:
             ours = [jt.solve(problem, mesh, guess, options=options) for _ in range(args.repeats)]
             t0 = time.perf_counter()
             nlp = build_nlp(problem, mesh, time_scale=guess.tf)
-            solver = casadi_solver(nlp, options)
+            solver = casadi_solver(nlp, {**default_options(nlp), **options})  # ours: run_ipopt's own
             setup_s = time.perf_counter() - t0
             z0 = initial_point(nlp, guess)
             bounds = dict(lbx=nlp.lower, ubx=nlp.upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)

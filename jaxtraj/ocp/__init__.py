@@ -43,6 +43,8 @@ _EXPORTS = {
     "simple_guess": "_guess",
     "check_options": "_ipopt",
     "DEFAULT_OPTIONS": "_ipopt",
+    "default_options": "_ipopt",
+    "MULTI_SEGMENT_OPTIONS": "_ipopt",
     "IpoptIterate": "_ipopt",
     "OptionError": "_ipopt",
     "run_ipopt": "_ipopt",
@@ -90,6 +92,7 @@ __all__ = [
     "IterationRecord",
     "MAX_NLP_BYTES",
     "MIN_POINTS",
+    "MULTI_SEGMENT_OPTIONS",
     "Mesh",
     "MeshRule",
     "NLP",
@@ -114,6 +117,7 @@ __all__ = [
     "compilation_count",
     "constrain",
     "default_cache_dir",
+    "default_options",
     "dense_check",
     "dense_times",
     "discretisation_error",
@@ -137,7 +141,15 @@ if TYPE_CHECKING:  # the names for static analysis; at run time they load on fir
     from ._checks import CheckPoints, RequiredRows, dense_check, interval_checks, path_excess
     from ._error import ErrorReport, discretisation_error, simpson_weights
     from ._guess import Guess, constrain, simple_guess
-    from ._ipopt import DEFAULT_OPTIONS, IpoptIterate, OptionError, check_options, run_ipopt
+    from ._ipopt import (
+        DEFAULT_OPTIONS,
+        MULTI_SEGMENT_OPTIONS,
+        IpoptIterate,
+        OptionError,
+        check_options,
+        default_options,
+        run_ipopt,
+    )
     from ._kernels import compilation_count
     from ._mesh import MIN_POINTS, Mesh
     from ._problem import OCP

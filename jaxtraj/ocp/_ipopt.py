@@ -32,10 +32,12 @@ from ._transcription import NLP
 
 __all__ = [
     "DEFAULT_OPTIONS",
+    "MULTI_SEGMENT_OPTIONS",
     "IpoptIterate",
     "IpoptResult",
     "OptionError",
     "check_options",
+    "default_options",
     "run_ipopt",
     "SUCCESS_STATUSES",
 ]
@@ -70,6 +72,35 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "nlp_scaling_method": "gradient-based",
     "linear_solver": "mumps",
 }
+
+#: Options for the NLPs of meshes of more than one segment, over :data:`DEFAULT_OPTIONS`
+#: (:func:`default_options`).
+#:
+#: ``mumps_scaling = 7`` has MUMPS scale each KKT matrix afresh when it factorises it
+#: (simultaneous row and column iterative scaling, MUMPS's ``ICNTL(8) = 7``). IPOPT's default, 77
+#: (automatic), lets MUMPS compute one scaling in the analysis, from a maximum-weight matching of
+#: the solve's first KKT matrix, and keep it for every factorisation of the solve (MUMPS reports
+#: it as ``ICNTL(8) = -2``). As ``mu`` falls, the barrier terms (bound multipliers over slacks) and
+#: the Hessian move by orders of magnitude, the first matrix's scaling no longer balances the
+#: later ones, and their pivots fail MUMPS's threshold test and are delayed to the fronts above.
+#: Measured (``mumps_print_level = 2``): random_columns PSEM's last solve (3 x 15 points, a KKT
+#: matrix of order 4817) delayed up to 1485 pivots per factorisation, and at most 84 with a
+#: scaling per matrix (10.1 against 6.3 ms a factorisation). Over a segmented mesh those delays
+#: travel up the elimination tree from segment to segment, and that storm is what slowed the late
+#: iterations of large PSEM meshes: random_columns 48 x 15 took 1.14 s per IPOPT iteration over
+#: 30 iterations with IPOPT's default and 0.43 s with this (0.64 and 0.50 s over the first 10),
+#: and the exponent of the time per iteration against segments (3 ... 96 x 15) fell from 1.25 to
+#: 1.12 (simple2: 1.14 to 1.05), with no size above 1.23x the fitted line (1.75x before). In
+#: fixed-mesh solves of 30 iterations, alternating in one process, the time per iteration was
+#: 0.59-1.00x at 2 ... 12 segments of 15 points (simple2, random_columns, random_spheres, forest).
+#:
+#: One segment keeps IPOPT's default. Its KKT matrix is one dense front over all its nodes, where a
+#: delayed pivot stays, and there the scaling per matrix did not pay: 0.93-1.15x the time per
+#: iteration at 15-60 points on the same four worlds; and applied to every mesh, the 3D plans'
+#: single-segment solves took other iteration paths (forest PSM from the position guess 417
+#: IPOPT iterations against 211). ``tests/uav/test_linear_solver.py`` watches MUMPS's delayed
+#: pivots at 24 x 15; ``bench/results/README.md`` (psem_scaling) has the measurements.
+MULTI_SEGMENT_OPTIONS: dict[str, Any] = {"mumps_scaling": 7}
 
 #: IPOPT's ApplicationReturnStatus names, for codes cyipopt has no message for
 STATUS_NAMES = {
@@ -327,6 +358,15 @@ class _Callbacks:
         return not _interrupt.requested()  # False: IPOPT stops with User_Requested_Stop
 
 
+def default_options(nlp: NLP) -> dict[str, Any]:
+    """The IPOPT options a solve of ``nlp`` starts from: :data:`DEFAULT_OPTIONS`, and
+    :data:`MULTI_SEGMENT_OPTIONS` where its mesh has more than one segment."""
+    options = dict(DEFAULT_OPTIONS)
+    if nlp.mesh.n_segments > 1:
+        options.update(MULTI_SEGMENT_OPTIONS)
+    return options
+
+
 def run_ipopt(
     nlp: NLP,
     z0: np.ndarray,
@@ -339,7 +379,7 @@ def run_ipopt(
     Args:
         nlp: the transcribed problem.
         z0: scaled initial point, shape ``(n_variables,)``; clipped into the bounds.
-        options: IPOPT options, overriding :data:`DEFAULT_OPTIONS`
+        options: IPOPT options, overriding :func:`default_options`
             (e.g. ``{"hessian_approximation": "limited-memory"}``).
         multipliers: ``(constraint, lower, upper)`` multipliers for a warm start; when given,
             ``warm_start_init_point = yes`` is set unless ``options`` says otherwise.
@@ -348,7 +388,7 @@ def run_ipopt(
     Raises:
         OptionError: an option IPOPT does not accept (see :func:`check_options`).
     """
-    opts = dict(DEFAULT_OPTIONS)
+    opts = default_options(nlp)
     if multipliers is not None:
         opts.update(warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_mult_bound_push=1e-9)
     opts.update(check_options(options))

@@ -72,7 +72,7 @@ def solve(
         mesh: segments and CGL points (``Mesh.single(n)`` for PSM).
         guess: a :class:`~jaxtraj.ocp.Guess` (e.g. ``Guess.from_arrays(t, x, u)``) or
             ``"simple"``.
-        options: IPOPT options overriding :data:`jaxtraj.ocp.DEFAULT_OPTIONS`;
+        options: IPOPT options overriding :func:`jaxtraj.ocp.default_options`;
             ``{"hessian_approximation": "limited-memory"}`` replaces the exact Hessian by L-BFGS.
         warm_start: an earlier solution of ``problem`` (any mesh) whose duals start IPOPT
             (:func:`~jaxtraj.ocp.carry_multipliers`, with ``warm_start_init_point``).

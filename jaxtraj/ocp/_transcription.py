@@ -17,8 +17,9 @@ The break times are a linear map of ``theta``, ``T = B theta``:
   (``bench/results/psem_scaling.md``): over the first 30 IPOPT iterations 0.58-1.07x the time
   per iteration at 3-24 segments; over whole solves on random_columns 0.12 -> 0.053 s at 6
   segments and 0.38 -> 0.13 s at 12, where the solve now converges (214 iterations; before, it
-  stopped at the 60 s cap). The late-iteration storms remain at 48 segments, and late in long
-  solves at 24;
+  stopped at the 60 s cap). The late iterations that slowed down at 24 and 48 segments were
+  MUMPS delaying pivots under a scaling kept from the solve's first KKT matrix, which
+  :data:`~jaxtraj.ocp.DEFAULT_OPTIONS` (``mumps_scaling``) now recomputes at every factorisation;
 * free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``.
 
 Where we differ from free break times, and why: with them the NLP lets a segment shrink to

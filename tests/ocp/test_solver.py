@@ -6,7 +6,7 @@ import pytest
 from helpers import double_integrator
 
 from jaxtraj import OCP, Guess, Mesh, solve
-from jaxtraj.ocp import build_nlp
+from jaxtraj.ocp import DEFAULT_OPTIONS, MULTI_SEGMENT_OPTIONS, build_nlp, check_options, default_options
 
 
 @pytest.mark.parametrize("mesh", [Mesh.single(5), Mesh.single(12), Mesh((4, 5, 6))], ids=["N5", "N12", "3seg"])
@@ -73,6 +73,20 @@ def test_limited_memory_hessian_on_request():
         double_integrator(tf_bounds=(1.0, 1.0)), Mesh.single(8), options={"hessian_approximation": "limited-memory"}
     )
     assert sol.success and abs(sol.objective - 6.0) < 1e-6
+
+
+def test_segmented_meshes_have_mumps_scale_every_matrix():
+    # one segment keeps IPOPT's own MUMPS scaling; more than one gets MULTI_SEGMENT_OPTIONS
+    # (tests/uav/test_linear_solver.py watches what it does to MUMPS's pivots)
+    problem = double_integrator(tf_bounds=(1.0, 1.0))
+    one, three = build_nlp(problem, Mesh.single(8)), build_nlp(problem, Mesh((5, 6, 4)))
+    assert default_options(one) == DEFAULT_OPTIONS and "mumps_scaling" not in DEFAULT_OPTIONS
+    assert default_options(three) == {**DEFAULT_OPTIONS, **MULTI_SEGMENT_OPTIONS}
+    assert MULTI_SEGMENT_OPTIONS == {"mumps_scaling": 7}
+    assert check_options(MULTI_SEGMENT_OPTIONS) == MULTI_SEGMENT_OPTIONS  # IPOPT takes it as it is
+    for mesh, segments in ((Mesh.single(8), 1), (Mesh((5, 6, 4)), 3)):
+        sol = solve(problem, mesh)  # and the solves converge to the analytic optimum either way
+        assert sol.success and abs(sol.objective - 6.0) < 1e-6 and sol.mesh.n_segments == segments
 
 
 def test_state_bound_and_path_constraint_respected():
