@@ -92,10 +92,10 @@ DEFAULT_OPTIONS: dict[str, Any] = {
 #: and the exponent of the time per iteration against segments (3 ... 96 x 15) fell from 1.25 to
 #: 1.12 (simple2: 1.14 to 1.05), with no size above 1.23x the fitted line (1.75x before). In
 #: fixed-mesh solves of 30 iterations, alternating in one process, the time per iteration was
-#: 0.59-1.00x at 2 ... 12 segments of 15 points (simple2, random_columns, random_spheres, forest).
+#: 0.53-1.00x at 2 ... 12 segments of 15 points (simple2, random_columns, random_spheres, forest).
 #:
 #: One segment keeps IPOPT's default. Its KKT matrix is one dense front over all its nodes, where a
-#: delayed pivot stays, and there the scaling per matrix did not pay: 0.93-1.15x the time per
+#: delayed pivot stays, and there the scaling per matrix did not pay: 0.84-1.15x the time per
 #: iteration at 15-60 points on the same four worlds; and applied to every mesh, the 3D plans'
 #: single-segment solves took other iteration paths (forest PSM from the position guess 417
 #: IPOPT iterations against 211). ``tests/uav/test_linear_solver.py`` watches MUMPS's delayed

@@ -19,7 +19,7 @@ The break times are a linear map of ``theta``, ``T = B theta``:
   segments and 0.38 -> 0.13 s at 12, where the solve now converges (214 iterations; before, it
   stopped at the 60 s cap). The late iterations that slowed down at 24 and 48 segments were
   MUMPS delaying pivots under a scaling kept from the solve's first KKT matrix, which
-  :data:`~jaxtraj.ocp.DEFAULT_OPTIONS` (``mumps_scaling``) now recomputes at every factorisation;
+  :data:`~jaxtraj.ocp.MULTI_SEGMENT_OPTIONS` (``mumps_scaling``) now recomputes at every factorisation;
 * free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``.
 
 Where we differ from free break times, and why: with them the NLP lets a segment shrink to
