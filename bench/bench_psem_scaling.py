@@ -33,7 +33,7 @@ from _machine import machine  # bench/, beside this script
 CHILD = """
 import json, sys, time
 import jaxtraj as jt
-from jaxtraj.ocp._guess import constrain
+from jaxtraj.ocp import constrain
 world_name, segments, max_iter, limit = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 world = jt.load_world(world_name)
 problem = jt.uav_problem(world)

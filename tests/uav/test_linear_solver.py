@@ -18,7 +18,7 @@ import pytest
 SOLVE = """
 import sys, json
 import jaxtraj as jt
-from jaxtraj.ocp._guess import constrain
+from jaxtraj.ocp import constrain
 world = jt.load_world("random_columns")
 problem = jt.uav_problem(world)
 guess = constrain(jt.path_guess(world.cells_to_metres(world.lazy_theta_path_cells), world.start, world.goal), problem)
