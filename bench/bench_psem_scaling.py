@@ -133,6 +133,8 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--plot", type=Path)
     args = parser.parse_args()
+    if len(set(args.segments)) < 2 or min(args.segments) < 1:
+        parser.error("--segments needs at least two different sizes >= 1 to fit an exponent")
     rows = []
     for world in args.worlds:
         for k in args.segments:
