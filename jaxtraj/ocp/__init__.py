@@ -49,6 +49,7 @@ _EXPORTS = {
     "OptionError": "_ipopt",
     "run_ipopt": "_ipopt",
     "compilation_count": "_kernels",
+    "compile_kernels": "_kernels",
     "Mesh": "_mesh",
     "MIN_POINTS": "_mesh",
     "OCP": "_problem",
@@ -115,6 +116,7 @@ __all__ = [
     "check_options",
     "check_size",
     "compilation_count",
+    "compile_kernels",
     "constrain",
     "default_cache_dir",
     "default_options",
@@ -150,7 +152,7 @@ if TYPE_CHECKING:  # the names for static analysis; at run time they load on fir
         default_options,
         run_ipopt,
     )
-    from ._kernels import compilation_count
+    from ._kernels import compilation_count, compile_kernels
     from ._mesh import MIN_POINTS, Mesh
     from ._problem import OCP
     from ._refine import IterationRecord, Refinement, RefinementSettings, refine

@@ -3,10 +3,10 @@
 Everything the NLP needs from the problem's functions is per node: ``f``, ``L``, ``h`` and
 their first and second derivatives with respect to ``w = [x, u]`` (``n_w`` entries). These
 kernels are ``vmap``-ed over a **fixed chunk** of :data:`CHUNK` nodes and compiled once per
-problem (per set of functions and parameter shapes); a mesh of any size is evaluated chunk
-by chunk. So no mesh — and no step of a mesh refinement — ever triggers a compilation; the
-mesh-level linear algebra (differentiation matrices, quadrature, sparsity patterns) is NumPy
-in :mod:`jaxtraj.ocp._transcription`.
+problem (per set of functions and parameter shapes; :func:`compile_kernels` does it up front);
+a mesh of any size is evaluated chunk by chunk. So no mesh — and no step of a mesh
+refinement — ever triggers a compilation; the mesh-level linear algebra (differentiation
+matrices, quadrature, sparsity patterns) is NumPy in :mod:`jaxtraj.ocp._transcription`.
 
 The kernels return dense per-node blocks (``n_x x n_w`` Jacobians, ``n_w x n_w`` Hessians);
 the structural sparsity of those blocks is detected once per problem by evaluating them at
@@ -50,7 +50,7 @@ from ._problem import OCP
 
 __all__ = ["CHUNK", "NodeModel", "node_model", "BlockPatterns", "block_patterns", "cached_block_patterns",
            "node_values", "node_first", "node_second", "path_values", "path_first", "path_second",
-           "compilation_count"]  # fmt: skip
+           "compilation_count", "compile_kernels"]  # fmt: skip
 
 #: nodes per kernel call; a mesh of M nodes costs ceil(M / CHUNK) calls
 CHUNK = 32
@@ -353,3 +353,31 @@ def cached_block_patterns(problem: OCP) -> tuple[BlockPatterns, float]:
     start = time.perf_counter()
     _PATTERNS[problem] = block_patterns(problem)
     return _PATTERNS[problem], time.perf_counter() - start
+
+
+_COMPILED: weakref.WeakKeyDictionary[OCP, bool] = weakref.WeakKeyDictionary()
+
+
+def compile_kernels(problem: OCP) -> float:
+    """Compile (or load from the persistent cache) every node kernel of ``problem``, so that no
+    solve of it on any mesh compiles anything: the block patterns (:func:`cached_block_patterns`:
+    the values' first and second derivatives at the nodes), the values, and with path rows the
+    check locations' kernels. Returns the seconds it took now (0 when done before for ``problem``).
+
+    It may run in a thread beside other work: :func:`jaxtraj.uav.plan_trajectory` runs it
+    beside the path's planning, whose first call compiles numba kernels. On a fresh machine each
+    takes seconds; side by side, although both trace in Python under the interpreter lock, the
+    first plan's process took 0.92x the time (``bench/results/README.md``, "startup")."""
+    if problem in _COMPILED:
+        return 0.0
+    start = time.perf_counter()
+    model = node_model(problem)
+    cached_block_patterns(problem)
+    w = _probe_points(problem, np.random.default_rng(0), 1)
+    node_values(model, w, problem.params)
+    if problem.n_path:
+        path_values(model, w, problem.params)
+        path_first(model, w, problem.params)
+        path_second(model, w, np.ones((1, problem.n_path)), problem.params)
+    _COMPILED[problem] = True
+    return time.perf_counter() - start

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +49,7 @@ from ..ocp import (
     check_method,
     check_options,
     check_size,
+    compile_kernels,
     dense_times,
     refine,
 )
@@ -84,7 +86,8 @@ class PlanResult:
         refinement: the refinement loop's outcome (final solution, error, history).
         measures: the paper's table measures (see the module docstring).
         time: ``path_s``, ``guess_s``, ``compile_s``, ``solve_s``, ``total_s`` (s), over every
-            attempt.
+            attempt. The node kernels compile in a thread while the path is planned, so
+            ``compile_s`` overlaps ``path_s`` and the parts can add up to more than ``total_s``.
         retries: the attempts that did not succeed before this one, when ``plan_trajectory``
             was asked to ``retry`` from other guesses: per attempt its ``guess`` label,
             ``stop_reason``, ``refinement_iterations``, ``nlp_iterations`` and ``total_s``.
@@ -311,8 +314,17 @@ def plan_trajectory(
         retry=retry,
     )
     t_path = time.perf_counter()
-    path = plan(world, "lazy-theta", clearance=world.boxes is not None if clearance_path is None else clearance_path)
-    path_s = time.perf_counter() - t_path
+    # the node kernels compile beside the path's search: on a fresh machine XLA's compile and
+    # numba's (the planner's first call) take seconds each (compile_kernels says what it saves)
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxtraj-compile")
+    kernels = pool.submit(compile_kernels, problem)
+    keep_clear = world.boxes is not None if clearance_path is None else clearance_path
+    try:
+        path = plan(world, "lazy-theta", clearance=keep_clear)
+        path_s = time.perf_counter() - t_path
+        kernel_s = kernels.result()
+    finally:
+        pool.shutdown(wait=False)  # a failed search does not wait for the compile
     mesh = initial_mesh(path, init, n_points, model)
     guess_s, history, retries = 0.0, [], []
     for k, spec in enumerate(attempts):
@@ -344,7 +356,7 @@ def plan_trajectory(
     timing = {
         "path_s": path_s,
         "guess_s": guess_s,
-        "compile_s": sum(r.compile_s for r in history),
+        "compile_s": kernel_s + sum(r.compile_s for r in history),
         "solve_s": sum(r.solve_s for r in history),
         "total_s": time.perf_counter() - start,
     }

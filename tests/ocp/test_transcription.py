@@ -224,6 +224,26 @@ def test_no_compilation_for_a_new_mesh(problem):
     assert compilation_count() == before
 
 
+def test_compile_kernels_leaves_nothing_for_a_solve_to_compile():
+    from helpers import double_integrator
+
+    from jaxtraj.ocp import compilation_count, compile_kernels
+
+    # functions of its own: no kernel of this problem has been compiled in this process
+    problem = double_integrator(path_constraints=lambda x, u, p: jnp.array([1.2 - x[0]]))
+    before = compilation_count()
+    assert compile_kernels(problem) > 0.0
+    compiled = compilation_count()
+    assert compiled > before
+    assert compile_kernels(problem) == 0.0  # once per problem
+    # nodes and check locations, values and both derivatives: all compiled already
+    checks = CheckPoints(np.array([0, 1]), np.array([0.3, -0.2]), np.array([0, 0]))
+    for mesh in (Mesh.single(7), Mesh.uniform(3, 9)):
+        nlp = build_nlp(problem, mesh, checks=checks if mesh.n_segments > 1 else None)
+        nlp.warm_up(np.ones(nlp.n_variables))
+    assert compilation_count() == compiled
+
+
 def test_pattern_sizes_grow_linearly_with_segments(problem):
     # per-node blocks + D blocks: doubling the segments (same points each) doubles the nonzeros
     # up to the t_f border, i.e. no dense coupling between segments
