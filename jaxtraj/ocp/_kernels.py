@@ -360,9 +360,10 @@ _COMPILED: weakref.WeakKeyDictionary[OCP, bool] = weakref.WeakKeyDictionary()
 
 def compile_kernels(problem: OCP) -> float:
     """Compile (or load from the persistent cache) every node kernel of ``problem``, so that no
-    solve of it on any mesh compiles anything: the block patterns (:func:`cached_block_patterns`:
-    the values' first and second derivatives at the nodes), the values, and with path rows the
-    check locations' kernels. Returns the seconds it took now (0 when done before for ``problem``).
+    solve of it on any mesh compiles anything: the values and the first and second derivatives
+    at the nodes (the latter two through :func:`cached_block_patterns`, whose detection runs
+    them), and with path rows the check locations' three kernels. Returns the seconds it took
+    now (0 when done before for ``problem``).
 
     It may run in a thread beside other work: :func:`jaxtraj.uav.plan_trajectory` runs it
     beside the path's planning, whose first call compiles numba kernels. On a fresh machine each
