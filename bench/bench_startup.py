@@ -41,12 +41,16 @@ print(time.perf_counter() - t, result.success)
 """
 
 
+def with_caches(caches: Path) -> dict[str, str]:
+    """This process's environment with the numba and XLA caches under ``caches``."""
+    return dict(os.environ, NUMBA_CACHE_DIR=str(caches / "numba"), JAXTRAJ_CACHE_DIR=str(caches / "xla"))
+
+
 def plan_process(checkout: Path, caches: Path, report: Path) -> dict:
     """One ``jaxtraj plan`` process in ``checkout`` with its caches under ``caches``."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(caches / "numba"), JAXTRAJ_CACHE_DIR=str(caches / "xla"))
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "jaxtraj", *PLAN, "--json", str(report)], cwd=checkout, env=env,
-                   check=True, capture_output=True)  # fmt: skip
+    subprocess.run([sys.executable, "-m", "jaxtraj", *PLAN, "--json", str(report)], cwd=checkout,
+                   env=with_caches(caches), check=True, capture_output=True)  # fmt: skip
     wall = time.perf_counter() - start
     done = json.loads(report.read_text())
     return {"process_s": wall, **done["time"], "success": done["success"]}
@@ -54,10 +58,9 @@ def plan_process(checkout: Path, caches: Path, report: Path) -> dict:
 
 def in_process(checkout: Path, caches: Path) -> float:
     """The second plan in one process (its first compiled or loaded the kernels)."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(caches / "numba"), JAXTRAJ_CACHE_DIR=str(caches / "xla"))
     code = "from jaxtraj.ocp import enable_compilation_cache; enable_compilation_cache()\n" + IN_PROCESS
-    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, env=env, check=True, capture_output=True,
-                         text=True).stdout.split()  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, env=with_caches(caches), check=True,
+                         capture_output=True, text=True).stdout.split()  # fmt: skip
     if out[1] != "True":
         raise RuntimeError(f"the in-process plan in {checkout} did not succeed")
     return float(out[0])
@@ -84,10 +87,10 @@ def main() -> None:
             parser.error(f"{c} is not a jaxtraj checkout (no jaxtraj/__init__.py)")
     runs: dict[Path, dict[str, list]] = {c: {"cold": [], "warm": [], "in_process": []} for c in checkouts}
     with tempfile.TemporaryDirectory() as tmp:
+        report = Path(tmp) / "plan.json"
         for k in range(args.repeats):
-            for c in checkouts:
-                caches = Path(tmp) / f"{checkouts.index(c)}-{k}"
-                report = Path(tmp) / "plan.json"
+            for i, c in enumerate(checkouts):
+                caches = Path(tmp) / f"{i}-{k}"
                 runs[c]["cold"].append(plan_process(c, caches, report))
                 runs[c]["warm"].append(plan_process(c, caches, report))
                 runs[c]["in_process"].append(in_process(c, caches))
