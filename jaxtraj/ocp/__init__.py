@@ -33,6 +33,7 @@ _EXPORTS = {
     "default_cache_dir": "_cache",
     "enable_compilation_cache": "_cache",
     "BoundExcess": "_checks",
+    "bound_interval_checks": "_checks",
     "CheckPoints": "_checks",
     "DenseCheck": "_checks",
     "describe_bound": "_checks",
@@ -82,6 +83,7 @@ _EXPORTS = {
     "PSEM": "_rules",
     "PSM": "_rules",
     "bound_excess": "_solution",
+    "piecewise": "_solution",
     "dense_times": "_solution",
     "Solution": "_solution",
     "build_nlp": "_solve",
@@ -127,6 +129,7 @@ __all__ = [
     "TEXTBOOK",
     "TextbookProblem",
     "bound_excess",
+    "bound_interval_checks",
     "bound_junctions",
     "build_nlp",
     "carry_multipliers",
@@ -150,6 +153,7 @@ __all__ = [
     "nlp_bytes",
     "objective_settled",
     "path_excess",
+    "piecewise",
     "points_rule_named",
     "points_to_add",
     "refine",
@@ -169,6 +173,7 @@ if TYPE_CHECKING:  # the names for static analysis; at run time they load on fir
         CheckPoints,
         DenseCheck,
         RequiredRows,
+        bound_interval_checks,
         dense_check,
         describe_bound,
         interval_checks,
@@ -211,7 +216,7 @@ if TYPE_CHECKING:  # the names for static analysis; at run time they load on fir
         points_rule_named,
         points_to_add,
     )
-    from ._solution import Solution, bound_excess, dense_times
+    from ._solution import Solution, bound_excess, dense_times, piecewise
     from ._solve import build_nlp, initial_point, solve
     from ._textbook import TEXTBOOK, TextbookProblem, textbook_problem
     from ._transcription import MAX_NLP_BYTES, NLP, NLPArrays, check_size, nlp_bytes, transcribe

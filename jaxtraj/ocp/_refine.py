@@ -21,7 +21,20 @@ imposed there, as a check row between the nodes (or as the node's own row where 
 on a node). The state and control bounds are checked on the same samples (relative to each
 bound's size, :attr:`~jaxtraj.ocp.OCP.bound_size`), and where a bound comes within ``NEAR x
 bound_tolerance`` of being broken it is imposed there from then on, as a **bound row** between
-the nodes (linear in the node values: constant Jacobian entries, no kernel). The loop stops with
+the nodes (linear in the node values: constant Jacobian entries, no kernel). Every solve also
+gets a bound row at each interval check point (``interval_checks``) where its guess, the previous
+solution, is within ``NEAR x bound_tolerance`` of a bound (:func:`~jaxtraj.ocp.bound_interval_checks`),
+as the path rows do: a row only where the last solve broke a bound moves the overshoot to the
+next interval, solve after solve, and a grown mesh starts with none. Measured on the
+convergence grid (2-core AMD EPYC, 60 s cap): 86 of 90 ``ok`` against 81 without them (the
+columns PSM runs 93 s -> 47-56 s, their 80-point confirmation mesh breaking ``tau_y`` by 8.9 %
+on its first solve without them; simple's multi-segment PSEM runs 60 s -> 15 s), but three
+columns single-segment PSEM runs now end ``bounds`` at the 10-iteration limit (1.2e-3 against
+1e-3) and one simple PSEM run stretched to ``t_f`` = 25.6 s. Skipping the rows between two
+nodes that are both near the bound (a degenerate row: the node bounds hold the polynomial
+there) was tried and not adopted: it fixed those PSEM runs but the first 48 runs of the grid
+already had 5 at the 60 s cap (columns and simple PSM, simple2 orientation PSM).
+The loop stops with
 success (:func:`stop_rule`) only when
 
 (a) ``eps_a,max <= tolerance``, (b) the last IPOPT solve converged, (c) no path row is
@@ -86,7 +99,15 @@ from typing import Any
 import numpy as np
 
 from .. import _interrupt
-from ._checks import CheckPoints, DenseCheck, RequiredRows, dense_check, interval_checks, near_rows
+from ._checks import (
+    CheckPoints,
+    DenseCheck,
+    RequiredRows,
+    bound_interval_checks,
+    dense_check,
+    interval_checks,
+    near_rows,
+)
 from ._error import SIMPSON_INTERVALS, ErrorReport, bound_junctions, discretisation_error
 from ._guess import Guess, resolve_guess
 from ._ipopt import DEFAULT_OPTIONS, IpoptIterate
@@ -681,18 +702,21 @@ def _nlp_rows(
     near the guess at each node (the row margin) and the active rows at every node, every
     required place, mapped onto ``mesh`` with the guess's break times, the interval check points
     near the guess (``interval_checks``, ``check_margin``), with the active rows at every one, and
-    the required bound places that fall between the nodes."""
+    the bound places: the required ones that fall between the nodes and the interval check points
+    where the guess is within ``NEAR x bound_tolerance`` of a bound, kept ``BOUND_GAP`` apart."""
     breaks = mesh.break_fractions() * guess.tf
     n_w = problem.n_states + problem.n_controls
-    bounds = rows.bounds.place(mesh, breaks, np.zeros((mesh.n_nodes, n_w), dtype=bool))[1].spaced(mesh, BOUND_GAP)
+    sample = lambda t: np.concatenate(guess.sample(t), axis=1)  # noqa: E731
+    count = settings.checks_per_interval(problem) if settings.check_points else 0
+    required = rows.bounds.place(mesh, breaks, np.zeros((mesh.n_nodes, n_w), dtype=bool))[1]
+    near_bounds = bound_interval_checks(problem, mesh, breaks, sample, count, NEAR * settings.bound_tolerance)
+    bounds = required.merge(near_bounds).spaced(mesh, BOUND_GAP)
     if problem.n_path == 0:
         return None, None, bounds
     row_margin = math.inf if first else _row_margin(problem, settings)
     states, controls = guess.sample(mesh.node_times(breaks))
     mask = near_rows(problem, np.concatenate([states, controls], axis=1), row_margin, rows.active)
     mask, checks = rows.required.place(mesh, breaks, mask)
-    sample = lambda t: np.concatenate(guess.sample(t), axis=1)  # noqa: E731
     margin = math.inf if first else min(settings.check_margin, row_margin)  # first: see the module docstring
-    count = settings.checks_per_interval(problem) if settings.check_points else 0
     near = interval_checks(problem, mesh, breaks, sample, count, margin, rows.active)
     return mask, checks.merge(near), bounds

@@ -18,6 +18,7 @@ from jaxtraj.ocp import (
     Mesh,
     RefinementSettings,
     StopReason,
+    bound_interval_checks,
     bound_junctions,
     build_nlp,
     chebyshev,
@@ -119,6 +120,24 @@ def test_spaced_bound_rows_keep_apart_and_off_the_nodes():
     assert spaced.tau.tolist() == [0.03, 0.5, 0.06] and spaced.row.tolist() == [1, 1, 2]
     close = CheckPoints([0, 0], [0.2, 0.22], [1, 1]).spaced(mesh, 1 / 16)  # 0.02 < 0.707 / 16 apart
     assert close.tau.tolist() == [0.2]
+
+
+def test_bound_checks_where_the_guess_nears_a_bound():
+    problem = TEXTBOOK["bang_bang"].build()  # states x, v; control u in [-1, 1] (size 2)
+    mesh = Mesh.single(5)
+    nodes = chebyshev.nodes(5)
+    mid = 0.5 * (nodes[:-1] + nodes[1:])
+
+    def sample(t):  # u = 0.995 (0.25 % of the size inside) for t < 0.5, u = 0.9 after
+        u = np.where(t < 0.5, 0.995, 0.9)
+        return np.column_stack([np.zeros_like(t), np.zeros_like(t), u])
+
+    breaks = np.array([0.0, 1.0])  # nodes at t = 0, 0.146, 0.5, 0.854, 1; midpoints 0.073, 0.323, ...
+    found = bound_interval_checks(problem, mesh, breaks, sample, 1, 0.01)
+    np.testing.assert_allclose(found.tau, mid[:2])  # near the bound at the midpoints 0.073 and 0.323
+    assert found.row.tolist() == [2, 2]  # the control, w = [x, v, u]
+    assert len(bound_interval_checks(problem, mesh, breaks, sample, 1, 0.002)) == 0  # 0.25 % > 0.2 %
+    assert len(bound_interval_checks(problem, mesh, breaks, sample, 0, 0.01)) == 0
 
 
 def test_junctions_lie_between_an_arc_and_its_neighbour():
