@@ -10,8 +10,14 @@ Exit status, the same for every command:
   IPOPT options, output paths, world files, sizes) or, for a world without a grid path from
   start to goal, when the path search ends;
 * **3** internal error: one line, and ``--debug`` shows the traceback;
+* **4** an output could not be written whole (a full disk, a closed pipe): one line; a file
+  that was there keeps its old content;
 * **130** interrupted (Ctrl-C): one line; with ``--json`` / ``--csv`` what was finished is
   written, marked ``"stop_reason": "interrupted"``. No partial file is ever left.
+
+An output path may be ``-`` (standard output; the other lines then go to standard error), a
+device or a FIFO (written through, never replaced) or a file (written whole, then renamed into
+place).
 
 ``study`` measures how often plans succeed, so its 0 means that every run of the grid finished
 and is a row of its tables, failed plans included (the success rate is the answer); 130 that
@@ -25,6 +31,7 @@ every few seconds (one updating line on a terminal, a line every 10 s otherwise)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -42,10 +49,11 @@ __all__ = [
     "EXIT_FAILED",
     "EXIT_USAGE",
     "EXIT_INTERNAL",
+    "EXIT_OUTPUT",
     "EXIT_INTERRUPTED",
 ]
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL, EXIT_OUTPUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 #: default wall-clock cap of ``plan`` (s)
 PLAN_TIME_LIMIT_S = 600.0
 #: default wall-clock cap of each ``levels`` run (s)
@@ -118,7 +126,7 @@ def _parser() -> argparse.ArgumentParser:
     world_help = "built-in world name (jaxtraj worlds) or path to a world JSON file"
     parser = _Parser(prog="jaxtraj", description="UAV trajectory planning by pseudospectral optimal control",
                      epilog="exit status: 0 success, 1 ran but did not succeed, 2 bad input, 3 internal error, "
-                            "130 interrupted")  # fmt: skip
+                            "4 an output could not be written, 130 interrupted")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     worlds = sub.add_parser("worlds", help="list the built-in worlds, or generate new ones", parents=[common])
     worlds_sub = worlds.add_subparsers(dest="worlds_command", parser_class=_Parser)
@@ -242,6 +250,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("--json", type=Path, help="write the report to this JSON file")
     pl.add_argument("--plot", type=Path, help="write the figures to this file (.png, .pdf, .svg)")
+    pl.add_argument("--export", type=Path, action="append", default=[], metavar="FILE",
+                    help="write the trajectory for a flight stack (repeatable): FILE.poly.csv the Crazyflie's "
+                         "piecewise 7th-order polynomials, FILE.csv setpoints at --rate")  # fmt: skip
+    pl.add_argument(
+        "--rate",
+        type=_number("positive"),
+        default=100.0,
+        metavar="HZ",
+        help="samples per second of a setpoint --export (default 100)",
+    )
     pl.add_argument("--quiet", action="store_true", help="no progress lines")
     pl.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
 
@@ -344,6 +362,33 @@ def _check_outputs(args) -> None:
             check_writable(getattr(args, flag), f"--{flag}")
     if getattr(args, "plot", None):
         check_writable(args.plot, "--plot", figure=True)
+    for path in getattr(args, "export", []):
+        if not str(path).lower().endswith(".csv"):
+            raise _UsageError(f"--export {path}: use FILE.poly.csv (Crazyflie polynomials) or FILE.csv (setpoints)")
+        check_writable(path, "--export")
+
+
+def _export(args, result) -> int:
+    """Write the plan's ``--export`` files; ``EXIT_FAILED`` where the polynomials need more pieces
+    than the Crazyflie holds (said in one line), else ``EXIT_OK``."""
+    from .uav import fit_polynomials, write_polynomials, write_setpoints
+
+    status = EXIT_OK
+    for path in args.export:
+        if str(path).lower().endswith(".poly.csv"):
+            try:
+                fitted = fit_polynomials(result.solution)
+            except ValueError as exc:
+                print(f"jaxtraj: error: --export {path}: {_one_line(exc)}", file=sys.stderr)
+                status = EXIT_FAILED
+                continue
+            write_polynomials(fitted, path)
+            error = f"{fitted.position_error * 1e3:.3g} mm, velocity error {fitted.velocity_error * 1e2:.3g} cm/s"
+            print(f"wrote {path}: {len(fitted.durations)} pieces, position error {error}")
+        else:
+            write_setpoints(result.solution, path, rate_hz=args.rate)
+            _wrote(path)
+    return status
 
 
 def _load_world(args, *, trajectory: bool):
@@ -361,6 +406,12 @@ def _write_json(path: Path | None, report: dict) -> None:
         from ._output import to_json, write_text
 
         write_text(path, to_json(report))
+        _wrote(path)
+
+
+def _wrote(path: Path) -> None:
+    """The ``wrote ...`` line of an output (none for standard output, which the data is on)."""
+    if str(path) != "-":
         print(f"wrote {path}")
 
 
@@ -485,7 +536,8 @@ def _plan(args, ready: Callable[[], None]) -> int:
         from .uav import plot_plan, save_plot
 
         print(f"wrote {save_plot(plot_plan(result), args.plot)}")
-    return EXIT_OK if result.success else EXIT_FAILED
+    exported = _export(args, result)
+    return EXIT_OK if result.success and exported == EXIT_OK else EXIT_FAILED
 
 
 def _levels(args, ready: Callable[[], None]) -> int:
@@ -509,11 +561,17 @@ def _levels(args, ready: Callable[[], None]) -> int:
                "points")  # fmt: skip
 
     heartbeat = None if args.quiet else _Heartbeat()
+    from ._progress import format_duration
+
+    started, done = time.perf_counter(), [0]
 
     def progress(row):
+        done[0] += 1
         if heartbeat:
             heartbeat.clear()
-            print(f"  {row['level']} {row['method']}: {row['status']} ({row['total_s']:.1f} s)", flush=True)
+            left = (time.perf_counter() - started) / done[0] * (len(configs) - done[0])
+            print(f"  [{done[0]}/{len(configs)}] {row['level']} {row['method']}: {row['status']} "
+                  f"({row['total_s']:.1f} s), ETA {format_duration(left)}", flush=True)  # fmt: skip
 
     ready()
     rows, results = run_grid(configs, settings, progress, time_weight=args.time_weight, monitor=heartbeat)
@@ -522,7 +580,7 @@ def _levels(args, ready: Callable[[], None]) -> int:
     print(markdown_table(rows, columns))
     if args.csv:
         write_csv(rows, args.csv)
-        print(f"wrote {args.csv}")
+        _wrote(args.csv)
     if any(r["status"] == "interrupted" for r in rows) or len(rows) < len(configs):
         return EXIT_INTERRUPTED
     if args.plot:
@@ -571,6 +629,8 @@ def _generate(args, ready: Callable[[], None]) -> int:
     from ._output import check_writable
     from .worlds import generate_world, parse_seeds, write_world
 
+    if str(args.out) == "-":
+        raise _UsageError("--out -: worlds are written to a .json file or a directory, not standard output")
     seeds = parse_seeds(args.seeds)
     one_file = len(seeds) == 1 and args.out.suffix == ".json"
     if not one_file and args.out.suffix == ".json":
@@ -618,8 +678,8 @@ def _study(args, ready: Callable[[], None]) -> int:
     from .ocp import RefinementSettings
     from .uav import RUN_COLUMNS, Config, dask_available, run_study, write_tables
 
-    if args.out.exists() and not args.out.is_dir():
-        raise _UsageError(f"--out {args.out}: is a file; a study writes a directory")
+    if str(args.out) == "-" or (args.out.exists() and not args.out.is_dir()):
+        raise _UsageError(f"--out {args.out}: a study writes a directory, not a file or standard output")
     scheduler = "serial" if args.serial else (args.scheduler or "local")
     if scheduler != "serial" and not dask_available():
         if args.scheduler:
@@ -685,17 +745,27 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             enable_compilation_cache()
 
-    with _interrupt.sigint_requests_stop(message="jaxtraj: interrupted"):
+    outputs = [getattr(args, flag, None) for flag in ("json", "csv")] + list(getattr(args, "export", []))
+    to_stdout = any(str(out) == "-" for out in outputs if out is not None)
+    with _interrupt.sigint_requests_stop(message="jaxtraj: interrupted"), contextlib.ExitStack() as stack:
+        if to_stdout:
+            from ._output import data_on_stdout
+
+            stack.enter_context(data_on_stdout())
         try:
             return COMMANDS[args.command](args, ready)
         except KeyboardInterrupt:  # from ready(), or a Ctrl-C that came before the handler was in place
             print("jaxtraj: interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         except Exception as exc:
+            from ._output import OutputError
             from .planning import PlanningError
 
             if args.debug:
                 raise
+            if isinstance(exc, OutputError):
+                print(f"jaxtraj: error: {_one_line(exc)}", file=sys.stderr)
+                return EXIT_OUTPUT
             if isinstance(exc, PlanningError) or (isinstance(exc, ValueError) and not started[0]):
                 print(f"jaxtraj: error: {_one_line(exc)}", file=sys.stderr)
                 return EXIT_USAGE

@@ -11,6 +11,7 @@ Built on :mod:`jaxtraj.ocp` (the solver), :mod:`jaxtraj.planning` (grid paths) a
 - ``_pipeline``: :func:`plan_trajectory` (world to flyable trajectory) and :class:`PlanResult`;
 - ``_study``, ``_execution``, ``_summary``: the paper's grid, studies run serially or on Dask,
   and their summary tables;
+- ``_export``: setpoint CSVs and the Crazyflie's piecewise polynomials, written and read back;
 - ``_plots``: figures (each returns a matplotlib ``Figure`` and draws on ``ax=`` where given).
 """
 
@@ -25,6 +26,15 @@ _EXPORTS = {
     "run_id": "_execution",
     "run_study": "_execution",
     "TIMING_COLUMNS": "_execution",
+    "CRAZYFLIE_MAX_PIECES": "_export",
+    "SETPOINT_UNITS": "_export",
+    "PolynomialTrajectory": "_export",
+    "fit_polynomials": "_export",
+    "read_polynomials": "_export",
+    "read_setpoints": "_export",
+    "sample_setpoints": "_export",
+    "write_polynomials": "_export",
+    "write_setpoints": "_export",
     "GuessSpec": "_guess_spec",
     "LEVELS": "_guess_spec",
     "PAPER_SPECS": "_guess_spec",
@@ -74,6 +84,7 @@ _EXPORTS = {
 __all__ = [
     "CLEARANCE_TOLERANCE",
     "COLUMNS",
+    "CRAZYFLIE_MAX_PIECES",
     "Config",
     "DEFAULT_TIME_WEIGHT",
     "GuessSpec",
@@ -81,7 +92,9 @@ __all__ = [
     "PAPER_SPECS",
     "PATH_LEVELS",
     "PlanResult",
+    "PolynomialTrajectory",
     "RUN_COLUMNS",
+    "SETPOINT_UNITS",
     "SUMMARY_COLUMNS",
     "TIMING_COLUMNS",
     "check_plan",
@@ -89,6 +102,7 @@ __all__ = [
     "dask_available",
     "draw_world",
     "draw_world_3d",
+    "fit_polynomials",
     "flat_outputs",
     "initial_mesh",
     "keep_out_excess",
@@ -105,11 +119,14 @@ __all__ = [
     "plot_trajectory_xy",
     "position_spline",
     "quaternion_norm_error",
+    "read_polynomials",
+    "read_setpoints",
     "run_config",
     "run_grid",
     "run_id",
     "run_study",
     "running_cost",
+    "sample_setpoints",
     "save_plot",
     "smooth_box_distance",
     "solution_report",
@@ -120,10 +137,23 @@ __all__ = [
     "waypoint_times",
     "wilson_interval",
     "write_csv",
+    "write_polynomials",
+    "write_setpoints",
     "write_tables",
 ]  # == sorted(_EXPORTS); tests/test_api.py checks it
 if TYPE_CHECKING:  # the names for static analysis; at run time they load on first use
     from ._execution import RUN_COLUMNS, TIMING_COLUMNS, dask_available, run_id, run_study
+    from ._export import (
+        CRAZYFLIE_MAX_PIECES,
+        SETPOINT_UNITS,
+        PolynomialTrajectory,
+        fit_polynomials,
+        read_polynomials,
+        read_setpoints,
+        sample_setpoints,
+        write_polynomials,
+        write_setpoints,
+    )
     from ._guess_spec import LEVELS, PAPER_SPECS, PATH_LEVELS, GuessSpec
     from ._levels import (
         flat_outputs,
