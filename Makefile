@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test lint bench install clean
+.PHONY: demo test test-all lint bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,7 +21,12 @@ demo: $(STAMP)
 	$(BIN)/jaxtraj levels --world random_columns --levels position orientation angular_rate+control --methods psm --time-limit 120 --csv $(OUT)/demo_levels.csv --plot $(OUT)/demo_levels.png
 	@echo "figures: $(OUT)/demo_random_columns.png $(OUT)/demo_levels.png"
 
+# the quick tier (every module, one end-to-end plan per method; a few minutes) and everything
+# (the slow end-to-end tests, the notebooks, Dask): CI runs test-all
 test: $(STAMP) lint
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
 # ruff (lint + format check) and basedpyright (pyright, its node runtime from a PyPI wheel)

@@ -11,14 +11,14 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "jaxtraj"
 SUBPACKAGES = ("ocp", "uav", "planning", "worlds")
 #: subpackage -> the jaxtraj namespaces its modules may import (besides its own modules and the
-#: top-level private helpers ``_interrupt``, ``_output``, ``_lazy``)
+#: top-level private helpers ``_interrupt``, ``_output``, ``_lazy``, ``_progress``)
 ALLOWED = {"ocp": set(), "planning": {"worlds"}, "worlds": set(), "uav": {"ocp", "planning", "worlds"}}
 #: the one module-level exception: the world generator keeps only the start-goal pairs that the
 #: planner can join (the loader and the boxes, which the planner uses, import nothing of it)
 EXTRA = {"worlds/_generate.py": {"planning"}}
 #: the public modules inside the subpackages: namespaces of formulas (``chebyshev.nodes``)
 PUBLIC_MODULES = {"ocp/chebyshev.py", "uav/quadrotor.py", "worlds/boxes.py"}
-HELPERS = {"_interrupt", "_output", "_lazy"}
+HELPERS = {"_interrupt", "_output", "_lazy", "_progress"}
 
 
 def module_name(path: Path) -> str:

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -164,32 +163,28 @@ def _prepare(out: Path, configs: Sequence[Config], settings: RefinementSettings,
 
 
 class _Stream:
-    """Appends rows to ``runs.jsonl`` as they finish, and reports progress."""
+    """Appends rows to ``runs.jsonl`` as they finish, and reports progress
+    (:class:`jaxtraj._progress.Progress`: a bar on a terminal, a line per run otherwise)."""
 
     def __init__(self, out: Path, total: int, initial: int, failures: int, progress: bool) -> None:
         self.file = (out / "runs.jsonl").open("a")
-        self.bar = None
-        self.failures = failures
+        self.progress = None
         if progress:
-            from tqdm import tqdm
+            from .._progress import Progress
 
-            self.bar = tqdm(total=total, initial=initial, unit="run", desc="study", file=sys.stderr, smoothing=0.1)
-            self.bar.set_postfix(failures=failures, refresh=False)
+            self.progress = Progress(total, desc="study", unit="run", initial=initial, failures=failures)
 
     def __call__(self, row: dict) -> None:
         with _interrupt.writing():
             self.file.write(to_json(row, indent=None) + "\n")
             self.file.flush()
-        if row["status"] != "ok":
-            self.failures += 1
-        if self.bar is not None:
-            self.bar.set_postfix(failures=self.failures, refresh=False)
-            self.bar.update(1)
+        if self.progress is not None:
+            self.progress.step(failed=row["status"] != "ok", label=f"{row['run_id']}: {row['status']}")
 
     def close(self) -> None:
         self.file.close()
-        if self.bar is not None:
-            self.bar.close()
+        if self.progress is not None:
+            self.progress.close()
 
 
 def _run_serial(tasks: Sequence[StudyTask], emit: Callable[[dict], None]) -> None:
@@ -266,7 +261,8 @@ def run_study(
         workers: processes of the ``LocalCluster`` (default: one per core).
         cache_dir: persistent compilation cache of the workers; ``None``: the default directory,
             ``False``: none.
-        progress: show completed/total, ETA and failures so far on stderr (tqdm).
+        progress: show completed/total, ETA and failures so far on stderr (a tqdm bar on a terminal,
+            a line per run otherwise).
 
     Raises:
         ValueError: a cell whose world is not given, duplicate cells, an unusable ``out``, a

@@ -98,6 +98,7 @@ def test_required_rows_fall_on_nodes_or_between_them():
     np.testing.assert_allclose(checks.tau, [2 * 0.3 - 1, 2 * 0.5 - 1])
 
 
+@pytest.mark.slow
 def test_time_weight_zero_is_the_integral_criterion():
     world = jt.load_world("simple2")
     path = jt.planning.plan(world)

@@ -149,14 +149,14 @@ def simple2():
     return jt.load_world("simple2")
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "world_name, method, guess, iterations",
-    [
+    [  # random_columns: the quick tier's end-to-end plans, one per method
         ("random_columns", "psm", "position", 10),
         ("random_columns", "psem", "position", 10),
-        ("simple2", "psem", "position", 10),
-        ("simple2", "psm", "position", 10),  # the paper's P_k rule needs 13 iterations (51 points)
+        pytest.param("simple2", "psem", "position", 10, marks=pytest.mark.slow),
+        # the paper's P_k rule needs 13 iterations (51 points)
+        pytest.param("simple2", "psm", "position", 10, marks=pytest.mark.slow),
     ],
 )
 def test_pipeline_end_to_end(world_name, method, guess, iterations):

@@ -184,7 +184,7 @@ def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng)
         assert np.abs(full_hess[~hess_mask]).max(initial=0) < 1e-12
 
 
-@pytest.mark.parametrize("name", ["simple2", "forest"])
+@pytest.mark.parametrize("name", ["simple2", pytest.param("forest", marks=pytest.mark.slow)])
 def test_path_derivatives_in_the_path_variables_alone_equal_the_full_ones(name, rng):
     from jaxtraj.ocp import _kernels as k
 
