@@ -399,6 +399,7 @@ def test_segment_clearance_is_exact(dim, rng):
         )
 
 
+@pytest.mark.slow
 def test_clearance_measures_need_no_all_pairs_arrays(rng):
     # a 1000 x 1000 maze's worth of centres and an A*-like path of 2000 unit legs: all-pairs
     # arrays would be 2000 x 300 000 x 2 doubles (9.6 GB); the k-d tree needs a few MB

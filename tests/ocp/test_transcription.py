@@ -155,7 +155,9 @@ def reference_objective_and_constraints(nlp, z_hat):
     return objective + prob.time_weight * breaks[-1], g
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize(
+    "variant", [v if v in ("psm", "psem", "psem+checks") else pytest.param(v, marks=pytest.mark.slow) for v in VARIANTS]
+)
 def test_no_nonzero_outside_the_patterns_at_random_points(problem, variant, rng):
     nlp = make_nlp(problem, variant, rng)
     reference = jax.jit(lambda z: reference_objective_and_constraints(nlp, z))

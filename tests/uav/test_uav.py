@@ -80,6 +80,7 @@ def test_collocation_implies_stationary_norm_at_every_node(simple2_solution):
     assert np.abs(np.linalg.norm(q, axis=1) - 1).max() > 1e-6  # yet |q| is not pinned to 1
 
 
+@pytest.mark.slow
 def test_literal_paper_nlp_fails_where_ours_converges(simple2, simple2_solution):
     literal = uav_problem(simple2, literal_quaternion_norm=True)
     sol = solve(literal, Mesh.single(15), stored_path_guess(simple2), options={"max_iter": 300})
