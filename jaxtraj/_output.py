@@ -166,6 +166,7 @@ def _replace_into(target: Path, write: Callable[[IO[bytes]], object]) -> Path:
     with _interrupt.writing():
         handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
         try:
+            os.fchmod(handle, _mode_for(target))  # mkstemp's is 0600
             with os.fdopen(handle, "wb") as out:
                 write(out)
                 out.flush()
@@ -176,6 +177,17 @@ def _replace_into(target: Path, write: Callable[[IO[bytes]], object]) -> Path:
                 os.unlink(temporary)
             raise
     return target
+
+
+def _mode_for(target: Path) -> int:
+    """The permissions a file written to ``target`` gets: the old file's where there is one,
+    else what ``open`` would give a new file (``0o666`` less the umask)."""
+    try:
+        return stat.S_IMODE(target.stat().st_mode)
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def write_text(path: str | Path, text: str) -> Path:

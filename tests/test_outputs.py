@@ -32,11 +32,15 @@ def _reader(fifo, into: list, *, read: bool = True):
     return thread
 
 
-def test_a_file_is_replaced_whole(tmp_path):
+def test_a_file_is_replaced_whole_with_the_permissions_open_would_give(tmp_path):
     target = tmp_path / "out" / "r.json"
     write_text(target, "first")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~umask  # not the temporary file's 0600
+    target.chmod(0o640)
     write_text(target, "second")
-    assert target.read_text() == "second"
+    assert target.read_text() == "second" and stat.S_IMODE(target.stat().st_mode) == 0o640  # kept
     assert sorted(p.name for p in target.parent.iterdir()) == ["r.json"]  # no temporary file stays
 
 
