@@ -10,7 +10,7 @@ import sys
 import time
 from typing import IO
 
-__all__ = ["Progress", "format_duration"]
+__all__ = ["Progress", "format_duration", "time_left"]
 
 
 def format_duration(seconds: float) -> str:
@@ -18,6 +18,12 @@ def format_duration(seconds: float) -> str:
     s = max(int(round(seconds)), 0)
     h, m, s = s // 3600, (s % 3600) // 60, s % 60
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def time_left(elapsed_s: float, done: int, left: int) -> float:
+    """Seconds for ``left`` more steps at the mean pace of ``done`` steps in ``elapsed_s``
+    (``inf`` before the first)."""
+    return elapsed_s / done * left if done else float("inf")
 
 
 class Progress:
@@ -38,9 +44,7 @@ class Progress:
 
     def eta_s(self) -> float:
         """Seconds left at the mean pace of the steps done here (``inf`` before the first)."""
-        here = self.done - self.initial
-        elapsed = time.perf_counter() - self.started
-        return elapsed / here * (self.total - self.done) if here else float("inf")
+        return time_left(time.perf_counter() - self.started, self.done - self.initial, self.total - self.done)
 
     def step(self, *, failed: bool = False, label: str = "") -> None:
         """One step done (``failed``: it did not succeed); ``label`` names it on a plain line."""

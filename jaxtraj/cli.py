@@ -561,7 +561,7 @@ def _levels(args, ready: Callable[[], None]) -> int:
                "points")  # fmt: skip
 
     heartbeat = None if args.quiet else _Heartbeat()
-    from ._progress import format_duration
+    from ._progress import format_duration, time_left
 
     started, done = time.perf_counter(), [0]
 
@@ -569,7 +569,7 @@ def _levels(args, ready: Callable[[], None]) -> int:
         done[0] += 1
         if heartbeat:
             heartbeat.clear()
-            left = (time.perf_counter() - started) / done[0] * (len(configs) - done[0])
+            left = time_left(time.perf_counter() - started, done[0], len(configs) - done[0])
             print(f"  [{done[0]}/{len(configs)}] {row['level']} {row['method']}: {row['status']} "
                   f"({row['total_s']:.1f} s), ETA {format_duration(left)}", flush=True)  # fmt: skip
 
@@ -745,7 +745,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             enable_compilation_cache()
 
-    outputs = [getattr(args, flag, None) for flag in ("json", "csv")] + list(getattr(args, "export", []))
+    outputs = [getattr(args, flag, None) for flag in ("json", "csv")]  # --export takes a .csv file only
     to_stdout = any(str(out) == "-" for out in outputs if out is not None)
     with _interrupt.sigint_requests_stop(message="jaxtraj: interrupted"), contextlib.ExitStack() as stack:
         if to_stdout:

@@ -2,12 +2,16 @@
 
 import io
 
-from jaxtraj._progress import Progress, format_duration
+from jaxtraj._progress import Progress, format_duration, time_left
 
 
 def test_durations_read_as_clock_time():
     assert format_duration(0) == "0:00" and format_duration(61.4) == "1:01"
     assert format_duration(3723) == "1:02:03" and format_duration(-5) == "0:00"
+
+
+def test_time_left_is_the_mean_pace_times_the_steps_left():
+    assert time_left(10.0, 2, 3) == 15.0 and time_left(5.0, 0, 3) == float("inf")
 
 
 def test_plain_lines_off_a_terminal_count_failures_and_give_an_eta():

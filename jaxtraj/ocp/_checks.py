@@ -211,11 +211,9 @@ def interval_checks(
         count: points per interval (0: none); margin: constraint units.
         always: rows imposed at every check point whatever the margin, bool ``(n_path,)``.
     """
-    if count == 0 or problem.n_path == 0:
+    if problem.n_path == 0:
         return CheckPoints.empty()
-    inside, _ = _inside_points(mesh, count)
-    point, row = np.nonzero(near_rows(problem, sample(inside.times(break_times)), margin, always))
-    return CheckPoints(inside.segment[point], inside.tau[point], row)
+    return _near_checks(mesh, break_times, sample, count, lambda w: near_rows(problem, w, margin, always))
 
 
 def bound_interval_checks(
@@ -224,25 +222,24 @@ def bound_interval_checks(
     """``count`` bound check points inside every node interval of ``mesh``, each with the
     variables (``row``: index into ``w = [x, u]``) that ``sample`` comes within ``margin`` of a
     bound there, relative to the bound's size (:func:`relative_bound_excess`)."""
+    return _near_checks(mesh, break_times, sample, count, lambda w: relative_bound_excess(problem, w) > -margin)
+
+
+def _near_checks(mesh: Mesh, break_times: np.ndarray, sample, count: int, near) -> CheckPoints:
+    """The check points of :func:`interval_checks` and :func:`bound_interval_checks`: ``count``
+    points inside every node interval, each with the rows that ``near(w (K, n_w)) -> bool (K, R)``
+    picks there."""
     if count == 0:
         return CheckPoints.empty()
-    inside, _ = _inside_points(mesh, count)
-    point, row = np.nonzero(relative_bound_excess(problem, sample(inside.times(break_times))) > -margin)
-    return CheckPoints(inside.segment[point], inside.tau[point], row)
-
-
-def _inside_points(mesh: Mesh, count: int) -> tuple[CheckPoints, np.ndarray]:
-    """``count`` points inside every node interval of ``mesh``, equally spaced in ``tau`` (row 0),
-    and the index among the mesh's nodes of each point's left node ``(C,)``."""
     inner = np.arange(1, count + 1) / (count + 1)
-    segment, tau, left = [], [], []
+    segment, tau = [], []
     for k, n in enumerate(mesh.points):
         nodes = chebyshev.nodes(n)
         tau.append((nodes[:-1, None] + inner[None, :] * np.diff(nodes)[:, None]).ravel())
         segment.append(np.full(tau[-1].size, k))
-        left.append(np.repeat(mesh.offsets[k] + np.arange(n - 1), count))
-    size = sum(map(len, tau))
-    return CheckPoints(np.concatenate(segment), np.concatenate(tau), np.zeros(size, np.int64)), np.concatenate(left)
+    inside = CheckPoints(np.concatenate(segment), np.concatenate(tau), np.zeros(sum(map(len, tau)), np.int64))
+    point, row = np.nonzero(near(sample(inside.times(break_times))))
+    return CheckPoints(inside.segment[point], inside.tau[point], row)
 
 
 def near_rows(problem: OCP, w: np.ndarray, margin: float, always=None) -> np.ndarray:

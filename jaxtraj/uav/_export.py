@@ -176,7 +176,8 @@ def fit_polynomials(
         return np.stack([piecewise(mesh, breaks, d, [t])[0] for d in derivatives])
 
     check_t = _sample_times(solution.tf, CHECK_RATE_HZ)
-    position, velocity = solution.state(check_t)[:, :3], solution.state(check_t)[:, 3:6]
+    state = solution.state(check_t)
+    position, velocity = state[:, :3], state[:, 3:6]
     knots = [0.0, solution.tf]
     while True:
         pieces = [(a, b, _hermite(b - a, ends(a), ends(b))) for a, b in zip(knots[:-1], knots[1:])]
