@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test test-all lint bench install clean
+.PHONY: demo test test-all lint docs bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,7 +22,7 @@ demo: $(STAMP)
 	@echo "figures: $(OUT)/demo_random_columns.png $(OUT)/demo_levels.png"
 
 # the quick tier (every module, one end-to-end plan per method; a few minutes) and everything
-# (the slow end-to-end tests, the notebooks, Dask): CI runs test-all
+# (the slow end-to-end tests, the notebooks, the README's commands, the docs build, Dask): CI runs test-all
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q -m "not slow"
 
@@ -31,12 +31,16 @@ test-all: $(STAMP) lint
 
 # ruff (lint + format check) and basedpyright (pyright, its node runtime from a PyPI wheel)
 lint: $(STAMP)
-	$(BIN)/ruff check jaxtraj tests bench
-	$(BIN)/ruff format --check jaxtraj tests bench
+	$(BIN)/ruff check jaxtraj tests bench docs/griffe_comments.py
+	$(BIN)/ruff format --check jaxtraj tests bench docs/griffe_comments.py
 	$(BIN)/basedpyright
+
+# the docs site (mkdocs-material + mkdocstrings) into site/; --strict: a broken reference fails
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --config-file docs/mkdocs.yml --site-dir $(CURDIR)/site
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_guess_levels.py --quick --out $(OUT)/bench
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(OUT) site .pytest_cache

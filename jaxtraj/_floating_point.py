@@ -1,46 +1,22 @@
 """One floating-point path on every x86-64 CPU with AVX2 and any core count: the kernels and the
 BLAS thread count are pinned before they load.
 
-Two libraries pick their kernels by the CPU they run on. OpenBLAS (bundled with cyipopt's
-MUMPS and with NumPy) chooses among per-microarchitecture kernels at load time, and XLA
-compiles our node kernels for the host's widest vector ISA. An AVX-512 Xeon and an AVX2 EPYC
-therefore round differently, IPOPT's iterates drift apart, and a solve near a branch point can
-end differently. The project measured exactly that: random_columns from the simple guess ended
-ok on an EPYC and at ``max_iterations`` on a Xeon.
-
-A third choice is the machine's core count: OpenBLAS splits its work over as many threads as
-there are cores, and the split changes the summation order. Measured on a generated column
-field (PSEM, orientation guess, 8 refinement iterations): with one BLAS thread and with two,
-``J`` and ``t_f`` differed in the 15th digit. So a 2-core and a 16-core machine, or a serial
-study and its single-threaded Dask workers, would not give the same bits.
-
-Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless already set:
+OpenBLAS (in cyipopt's MUMPS and in NumPy) picks its kernels by the CPU at load time, and XLA
+compiles for the host's widest vector ISA, so an AVX-512 Xeon and an AVX2 EPYC round
+differently and IPOPT's iterates drift apart; OpenBLAS's thread count changes the summation
+order too. Importing :mod:`jaxtraj` first (the CLI and ``make demo`` do) sets, unless set:
 
 * ``OPENBLAS_CORETYPE=Haswell``: the AVX2 + FMA kernels, on every x86-64 CPU that has both;
 * ``XLA_FLAGS += --xla_cpu_max_isa=AVX2``: XLA targets no wider ISA (x86-64);
-* ``OPENBLAS_NUM_THREADS=1`` (every CPU): one BLAS thread, whatever the core count. Our
-  matrices are small (per-node blocks, MUMPS fronts of a few hundred rows): on 2 cores a plan
-  took the same time within the machine's noise with one thread as with two.
+* ``OPENBLAS_NUM_THREADS=1``: one BLAS thread, whatever the core count (our matrices are small).
 
-This does not make a fragile solve robust (the refinement loop's aids do that, see
-:mod:`jaxtraj.ocp._refine`); it makes a result the same bits on other CPUs of the family.
-Measured on two (``bench/results/cross_cpu/``): the 90-run convergence grid, run on an AMD EPYC
-(AVX-512) with the pins, repeated the grid committed from an Intel Xeon (AVX-512) run for run,
-every refinement step's IPOPT iterations and the criterion to all 17 digits; so did the 12 plans
-of the 3D worlds. With ``JAXTRAJ_NATIVE_FP=1`` on the EPYC, none of the 45 runs of three of those
-worlds was identical (4995 IPOPT iterations against 5154; all still ``ok``). It has no
-effect on a library already loaded when jaxtraj is imported (import jaxtraj before NumPy or JAX
-to pin those too), nor on non-x86 CPUs. ``JAXTRAJ_NATIVE_FP=1`` keeps each library's own choice.
-
-**Imported too late.** OpenBLAS reads its variables when it loads, at the import of NumPy,
-``scipy.linalg`` or cyipopt; a library loaded before jaxtraj keeps the CPU's own kernels and
-thread count. That changes results, not only their last digits: a script that imported NumPy
-first planned forest (PSM, position guess) in 249 IPOPT iterations (73/112/64 per
-solve), against 238 (73/112/53) for ``jaxtraj plan``, each repeatable. So importing
-jaxtraj then says so, once, with a :class:`FloatingPointWarning` naming the libraries
-(:func:`loaded_too_early`). XLA reads
-``XLA_FLAGS`` later, when it starts its CPU backend at the first computation, so JAX imported
-first is pinned still.
+This makes a result the same bits on other CPUs of the family; it does not make a fragile
+solve robust. ``JAXTRAJ_NATIVE_FP=1`` keeps each library's own choice. OpenBLAS reads its
+variables when it loads (NumPy, ``scipy.linalg``, cyipopt); a library loaded before jaxtraj keeps
+the CPU's own kernels, which changes iteration paths, so importing jaxtraj then says so once
+with a :class:`FloatingPointWarning` (:func:`loaded_too_early`). XLA reads ``XLA_FLAGS`` at its
+first computation, so JAX imported first is pinned still. Measurements:
+``docs/design-decisions.md``, "One floating-point path".
 """
 
 from __future__ import annotations

@@ -36,15 +36,25 @@ from . import _interrupt
 
 __all__ = [
     "STDOUT",
+    "OUTPUT_SCHEMA",
     "OutputError",
+    "SCHEMA_VERSION",
     "check_writable",
     "data_on_stdout",
     "figure_formats",
     "save_figure",
     "strict",
+    "schema_id",
     "to_json",
     "write_text",
 ]
+
+#: the JSON Schema (draft 2020-12) of the files ``jaxtraj solve``, ``plan`` and ``path`` write
+#: with ``--json``; every field is described there, and ``tests/test_schema.py`` validates real
+#: outputs against it
+OUTPUT_SCHEMA = Path(__file__).resolve().parent / "schemas" / "output.schema.json"
+#: raised when a field is removed or changes its meaning; new fields keep the number
+SCHEMA_VERSION = 1
 
 #: the output name that means standard output
 STDOUT = "-"
@@ -221,6 +231,11 @@ def strict(value: Any) -> Any:
     if isinstance(value, (float, np.floating)):
         return float(value) if math.isfinite(value) else None
     return value
+
+
+def schema_id(kind: str) -> str:
+    """The ``schema`` field of a ``--json`` file of ``kind`` (``"solve"``, ``"plan"``, ``"path"``)."""
+    return f"jaxtraj.{kind}/{SCHEMA_VERSION}"
 
 
 def to_json(value: Any, *, indent: int | None = 1) -> str:

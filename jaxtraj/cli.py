@@ -401,11 +401,12 @@ def _load_world(args, *, trajectory: bool):
     return world
 
 
-def _write_json(path: Path | None, report: dict) -> None:
+def _write_json(path: Path | None, kind: str, report: dict) -> None:
+    """``report`` as the JSON file of ``kind``, its ``schema`` field first (``jaxtraj/schemas/``)."""
     if path:
-        from ._output import to_json, write_text
+        from ._output import schema_id, to_json, write_text
 
-        write_text(path, to_json(report))
+        write_text(path, to_json({"schema": schema_id(kind), **report}))
         _wrote(path)
 
 
@@ -455,7 +456,7 @@ def _solve(args, ready: Callable[[], None]) -> int:
         f"worst bound: {_worst_bound(report)} "
         f"compile={solution.timings.compile_s:.2f}s solve={solution.timings.solve_s:.2f}s"
     )
-    _write_json(args.json, report)
+    _write_json(args.json, "solve", report)
     if interrupted:
         return EXIT_INTERRUPTED
     if args.plot:
@@ -529,7 +530,7 @@ def _plan(args, ready: Callable[[], None]) -> int:
     for attempt in result.retries:
         print(f"  retried: the plan from the {attempt['guess']} guess stopped at {attempt['stop_reason']} "
               f"({attempt['refinement_iterations']} iterations, {attempt['total_s']:.1f} s)")  # fmt: skip
-    _write_json(args.json, report)
+    _write_json(args.json, "plan", report)
     if stop == "interrupted":
         return EXIT_INTERRUPTED
     if args.plot:
@@ -602,7 +603,7 @@ def _path(args, ready: Callable[[], None]) -> int:
         f"{world.name}: {path.algorithm} path with {len(path.waypoints_cells)} waypoints, {path.length_m:.3f} m, "
         f"{path.expansions} expansions, {path.time_s:.3f} s, min clearance {path.min_clearance_m:.3f} m"
     )
-    _write_json(args.json, path.as_dict())
+    _write_json(args.json, "path", path.as_dict())
     if args.plot:
         from .uav import plot_path, save_plot
 

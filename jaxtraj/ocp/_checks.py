@@ -29,7 +29,7 @@ the constraint Jacobian rank deficient) and as a check point elsewhere.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,7 +39,7 @@ from . import chebyshev
 from ._kernels import node_model, path_values
 from ._mesh import Mesh
 from ._problem import OCP
-from ._solution import dense_times
+from ._solution import Solution, dense_times
 
 __all__ = [
     "CheckPoints",
@@ -200,15 +200,24 @@ def path_excess(problem: OCP, w: np.ndarray) -> np.ndarray:
 
 
 def interval_checks(
-    problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float, always=None
+    problem: OCP,
+    mesh: Mesh,
+    break_times: np.ndarray,
+    sample: Callable[[np.ndarray], np.ndarray],
+    count: int,
+    margin: float,
+    always: np.ndarray | None = None,
 ) -> CheckPoints:
     """``count`` check points inside every node interval of ``mesh`` (equally spaced in ``tau``),
     each with the rows that ``sample`` comes within ``margin`` of their bound there (:func:`near_rows`).
 
     Args:
-        problem: the OCP; mesh: the mesh; break_times: its break times ``(S + 1,)`` (s).
+        problem: the OCP.
+        mesh: the mesh.
+        break_times: its break times ``(S + 1,)`` (s).
         sample: ``times (K,) -> node variables (K, n_w)``, e.g. the guess of the solve.
-        count: points per interval (0: none); margin: constraint units.
+        count: points per interval (0: none).
+        margin: constraint units.
         always: rows imposed at every check point whatever the margin, bool ``(n_path,)``.
     """
     if problem.n_path == 0:
@@ -217,7 +226,12 @@ def interval_checks(
 
 
 def bound_interval_checks(
-    problem: OCP, mesh: Mesh, break_times: np.ndarray, sample, count: int, margin: float
+    problem: OCP,
+    mesh: Mesh,
+    break_times: np.ndarray,
+    sample: Callable[[np.ndarray], np.ndarray],
+    count: int,
+    margin: float,
 ) -> CheckPoints:
     """``count`` bound check points inside every node interval of ``mesh``, each with the
     variables (``row``: index into ``w = [x, u]``) that ``sample`` comes within ``margin`` of a
@@ -373,7 +387,7 @@ def _scan(solution, excess_at, per_interval: int, threshold: float):
 
 
 def dense_check(
-    solution,
+    solution: Solution,
     per_interval: int = 50,
     threshold: float = 0.0,
     bound_threshold: float | None = None,

@@ -1,90 +1,29 @@
 """Mesh refinement (paper Section III-C): PSM adds points, PSEM splits segments.
 
-The method is a rule object (:mod:`jaxtraj.ocp._rules`): :class:`~jaxtraj.ocp.PSM` adds points
-to its one segment, :class:`~jaxtraj.ocp.PSEM` splits segments or gives them more points, each
-with a points rule (:class:`~jaxtraj.ocp.AlgebraicPoints` by default, the paper's
-:class:`~jaxtraj.ocp.PaperPoints` beside it).
+The method is a rule object (:mod:`jaxtraj.ocp._rules`). Each new mesh keeps the previous
+solution's break times, starts from its interpolant and its multipliers mapped onto the new
+mesh (``dual_warm_start``, :mod:`jaxtraj.ocp._warmstart`).
 
-Each new mesh keeps the previous solution's break times (splits add breaks at the split
-nodes' times), and the previous solution's interpolant is the next initial guess. Its
-multipliers are mapped onto the new mesh too (``dual_warm_start``, :mod:`jaxtraj.ocp._warmstart`):
-defect and bound multipliers as densities, path-row multipliers as point masses. Measured on
-walls, PSM from the position guess at 35 points: without them the re-solve after adding check
-rows left the solution (``t_f`` 3.4 s -> 12.9 s -> 75 s) and the run hit the time limit; with
-them it stayed and ended ok in 3 solves (``bench/bench_convergence.py``).
+After every solve the interpolants are sampled at ``dense_per_interval`` points per node
+interval. A path row or a state or control bound that comes within ``NEAR`` times its tolerance
+of being broken is imposed at that time from then on, as a check row or a bound row between the
+nodes (:mod:`jaxtraj.ocp._checks`; linear in the node values, so no kernel). Every solve also
+imposes the rows and bounds its guess nears at ``interval_checks`` points inside every node
+interval, and ``row_margin`` prunes node rows far from their bounds.
 
-**Path constraints between the nodes** (see :mod:`jaxtraj.ocp._checks`). After every solve the
-interpolants are sampled at ``dense_per_interval`` points per node interval. Wherever a path
-row comes within ``NEAR x path_tolerance`` of its bound or beyond (the largest excess per node
-interval and row), that row is required at that time from then on: on every later mesh it is
-imposed there, as a check row between the nodes (or as the node's own row where the time falls
-on a node). The state and control bounds are checked on the same samples (relative to each
-bound's size, :attr:`~jaxtraj.ocp.OCP.bound_size`), and where a bound comes within ``NEAR x
-bound_tolerance`` of being broken it is imposed there from then on, as a **bound row** between
-the nodes (linear in the node values: constant Jacobian entries, no kernel). Every solve also
-gets a bound row at each interval check point (``interval_checks``) where its guess, the previous
-solution, is within ``NEAR x bound_tolerance`` of a bound (:func:`~jaxtraj.ocp.bound_interval_checks`),
-as the path rows do: a row only where the last solve broke a bound moves the overshoot to the
-next interval, solve after solve, and a grown mesh starts with none. Measured on the
-convergence grid (2-core AMD EPYC, 60 s cap): 86 of 90 ``ok`` against 81 without them (the
-columns PSM runs 93 s -> 47-56 s, their 80-point confirmation mesh breaking ``tau_y`` by 8.9 %
-on its first solve without them; simple's multi-segment PSEM runs 60 s -> 15 s), but three
-columns single-segment PSEM runs now end ``bounds`` at the 10-iteration limit (1.2e-3 against
-1e-3) and one simple PSEM run stretched to ``t_f`` = 25.6 s. Skipping the rows between two
-nodes that are both near the bound (a degenerate row: the node bounds hold the polynomial
-there) was tried and not adopted: it fixed those PSEM runs but the first 48 runs of the grid
-already had 5 at the 60 s cap (columns and simple PSM, simple2 orientation PSM).
-The loop stops with
-success (:func:`stop_rule`) only when
+:func:`stop_rule` ends the loop with success only when (a) ``eps_a,max <= tolerance``, (b) IPOPT
+converged, (c) no path row is exceeded by more than ``path_tolerance`` on the dense samples,
+(d) no bound by more than ``bound_tolerance`` of its size, and (e) the objective has settled
+against an earlier feasible solution on another mesh (:func:`objective_settled`). When (a) and
+(b) hold but not (c) or (d), the same mesh is solved again with the new rows; when (a)-(d) hold
+but not (e), the next mesh is the rule's :meth:`~jaxtraj.ocp.MeshRule.confirm`.
+:func:`next_mesh` chooses the mesh otherwise.
 
-(a) ``eps_a,max <= tolerance``, (b) the last IPOPT solve converged, (c) no path row is
-exceeded by more than ``path_tolerance`` anywhere on the dense samples, (d) no bound by more than
-``bound_tolerance`` of its size, and (e) the objective has settled: it agrees with that of an
-earlier feasible solution on another mesh (:func:`objective_settled`).
-
-Where we differ from the paper, and why: (d) and (e) are ours. The paper's error ``eps_a`` is the
+Where we differ from the paper, and why: (d) and (e) are ours. The paper's error is the
 residual of the dynamics, which vanishes on any mesh where the dynamics are linear in the
-interpolated variables (``x' = u``: the residual is a polynomial that is zero at every node), so
-it cannot see a badly approximated control; measured on the textbook suite
-(:data:`~jaxtraj.ocp.TEXTBOOK`), a bang-bang problem ended after one solve with ``t_f`` 0.5 % long
-and its control at 1.07 of its bound between the nodes. ``settle=False`` is the paper's rule.
-
-When (a) and (b) hold but (c) or (d) does not, the next iteration solves the same mesh again with
-the new rows (warm-started); when no new place can be added, or the iterations run out, the loop
-stops with ``"collision"`` or ``"bounds"`` (the first name says what it means for the UAV problem,
-whose path rows are obstacles; for any OCP it is a path constraint violated between the nodes).
-When (a)-(d) hold but (e) does not, the next mesh is the rule's :meth:`~jaxtraj.ocp.MeshRule.confirm`,
-every segment with a quarter more points; where such a growth did not settle it, PSEM splits its
-segments at their bound junctions instead (:func:`~jaxtraj.ocp.bound_junctions`).
-**Check points inside every node interval** (``interval_checks``, default 1: the midpoint).
-A polynomial can pass through a keep-out zone between two nodes that both lie outside it; on a
-coarse first mesh this is where the optimiser goes (walls at 15 points: through the middle of an
-obstacle, row excess 0.09 of at most 0.097), and the refinement never recovered from that
-topology. The first solve imposes every path row at every interval midpoint, as its guess may be
-far from the solution; later solves impose the rows that their guess, the previous solution,
-comes within ``check_margin`` (at most the row margin) of there, and the active rows. The
-midpoints make the violation shallower (walls: 0.07) rather than impossible; with them the later
-solves pull the trajectory out (walls, every path level, PSM and PSEM: ok in 3–4 solves).
-Measured cost when they landed: a first NLP from a guess that runs through several obstacles is
-harder (random_columns from the simple guess then ended at the time limit, and ended ok with
-``interval_checks=0``; ``bench/results/guess_levels.md`` has how it ends now).
-A problem may ask for more (``OCP.interval_checks``, which the setting overrides): the 3D
-worlds' problems use 3 (:data:`~jaxtraj.uav._problem.BOX_INTERVAL_CHECKS` says why).
-A problem may also have the NLP keep its rows inside their bounds by a margin
-(``OCP.path_backoff``; the 3D worlds' problems do, :data:`~jaxtraj.uav._problem.BOX_BACKOFF`); the
-dense check and condition (c) measure the bounds themselves, so the interpolant may bulge that
-much more between the constraint points before a solve is repeated.
-
-``row_margin`` prunes node rows (the 3D worlds' problems set it, ``OCP.path_margin``; 2D ones
-impose every row): from the second solve on, a path row is imposed at a node only where the guess,
-the previous solution, comes within ``row_margin`` of its bound there, plus the required places,
-so far obstacles get no rows at all. A row that the dense check finds violated or nearly so
-becomes *active*: imposed at every node and check point from then on, wherever the trajectory
-moves (a required place alone is a time, and the trajectory's timing changes between solves).
-The first solve imposes every row: its guess, a grid path, may be far from the solution, and
-measured on forest with rows within 0.2 m of the grid path only, the first solution flew through
-boxes that had no rows (57 % of its dense samples inside a keep-out zone); with every row it
-ended ok in 4 solves.
+interpolated variables, so it cannot see a badly approximated control or a bound broken
+between the nodes. ``settle=False`` with the paper's rules is the paper's stop rule. The
+measurements behind each choice: ``docs/design-decisions.md``, "Mesh refinement".
 """
 
 from __future__ import annotations

@@ -1,46 +1,26 @@
 """Mesh-refinement rules as objects (paper Section III-C): how a mesh above the tolerance changes.
 
-Two kinds of rule, composed:
-
 * a **points rule** says how many points a segment of ``N`` points with error ``eps_a,max``
-  gets: :class:`AlgebraicPoints` (the default) or the paper's :class:`PaperPoints` (``P_k``);
+  gets: :class:`AlgebraicPoints` (the default: what an error decaying like ``N^-order`` needs,
+  with a margin) or the paper's :class:`PaperPoints` (``N + P_k``,
+  ``P_k = max(ceil(log_N(eps_a,max / eps)), 3)``, :func:`points_to_add`);
 * a **mesh rule** is the method: :class:`PSM` (one segment, more points) or :class:`PSEM`
-  (segments split or given more points), each with its points rule.
+  (a segment split at its largest error deflection, or given more points), each with its points
+  rule. Segments within tolerance stay.
 
-With ``eps`` the tolerance and ``P_k = max(ceil(log_{N_k}(eps_a,max / eps)), 3)``
-(:func:`points_to_add`):
-
-* :class:`PaperPoints`: ``N + P_k``.
-* :class:`AlgebraicPoints`: as many as an error decaying like ``N^-order`` needs to reach
-  ``eps``, with a margin: ``ceil(margin N (eps_a,max / eps)^(1/order))``, at least ``N + P_k``
-  and at most ``growth N``. Where we differ from the paper, and why: near the tolerance ``P_k``
-  is 3 points whatever the error, and obstacle contacts make the solution only piecewise smooth,
-  so the error falls algebraically (about ``N^-2`` on simple2), not spectrally: the paper's rule
-  stops simple2 PSM at ``eps_a,max = 0.0146`` after 10 iterations (42 points).
-* :class:`PSM`: the one segment gets the points rule's points, capped at ``max_points``.
-* :class:`PSEM`: each segment whose ``eps_a,max > eps`` is split at the node of largest
-  deflection ``eps_r,i+1 - eps_r,i`` into two segments of ``max(min_points, ceil(N_k / 2))``
-  points, if its ``eps_r,max`` exceeds ``relative_tolerance`` or ``N_k + P_k`` would pass the
-  maximum; otherwise it gets more points by the points rule. Segments within tolerance stay.
-
-Where we differ from the paper, and why (PSEM): a segment whose solution enters or leaves a
-bound (:func:`~jaxtraj.ocp.bound_junctions`) is split there, since no error measure built on the
-residual sees the jump of a bang-bang control or the kink at a state constraint's arc (measured
-on the textbook suite, ``bench/results/textbook.md``: a minimum-time bang-bang problem ended after
-one solve with ``eps_a,max`` 1e-16 and ``t_f`` 0.5 % long). A segment the points rule would give
-more than ``max_segment_points`` is split instead, into pieces that take equal shares of the
-error (``sum sqrt(eps_a,i)`` over its intervals; ``sqrt(eps_a,max / eps)`` pieces, 2 to
-:data:`MAX_PIECES`), so a boundary layer gets short segments rather than one segment of 500 points.
-
-Both rules also say how to test whether the objective has settled (:meth:`MeshRule.confirm`):
-every segment gets a quarter more points (at least 3); and PSEM splits a segment at its bound
-junctions (:meth:`MeshRule.split`) where a mesh grown that way did not settle either.
+Where we differ from the paper, and why: near the tolerance ``P_k`` is 3 points whatever the
+error, while obstacle contacts make the error fall algebraically, so the paper's rule stalls
+(simple2 PSM: ``eps_a,max = 0.0146`` after 10 iterations). PSEM also splits a segment where its
+solution enters or leaves a bound (:func:`~jaxtraj.ocp.bound_junctions`), which no residual sees,
+and splits a segment that would need more than ``max_segment_points`` into pieces of equal error,
+so a boundary layer gets short segments. :meth:`MeshRule.confirm` (a quarter more points) and
+:meth:`MeshRule.split` test whether the objective has settled.
 
 ``PSM(rule=PaperPoints())`` and ``PSEM(rule=PaperPoints(), max_segment_points=None,
-split_junctions=False)`` are the paper's rules exactly (with ``RefinementSettings(settle=False)``, its stop rule).
-A rule of one's own is any object with the methods of :class:`PointsRule` or :class:`MeshRule`.
-Names (``"psm"``, ``"paper"``) are for the command line and the tables only:
-:func:`method_named` and :func:`points_rule_named` turn them into rules.
+split_junctions=False)`` are the paper's rules exactly (with ``RefinementSettings(settle=False)``,
+its stop rule). A rule of one's own is any object with the methods of :class:`PointsRule` or
+:class:`MeshRule`; :func:`method_named` and :func:`points_rule_named` turn the command line's
+names into rules. Measurements: ``docs/design-decisions.md``, "Refinement rules".
 """
 
 from __future__ import annotations

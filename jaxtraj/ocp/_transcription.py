@@ -1,82 +1,31 @@
 """OCP + Mesh -> NLP: Chebyshev pseudospectral (element) transcription with sparse derivatives.
 
-Decision vector ``z = [w_0, ..., w_{M-1}, y_0, ..., y_{L-1}, theta]`` where ``w_j = [x_j, u_j]``
-are the state and control at the ``M`` distinct nodes of the mesh, ``y_l`` the lifted variables
-of the ``L`` check locations (below) and ``theta`` the time variables. Segment
-``k`` spans ``[T_{k-1}, T_k]`` with duration ``h_k = T_k - T_{k-1}`` (``T_0 = 0``, ``T_S = t_f``).
-The break times are a linear map of ``theta``, ``T = B theta``:
+Decision vector ``z = [w_0, ..., w_{M-1}, y_0, ..., y_{L-1}, theta]``: ``w_j = [x_j, u_j]`` at the
+``M`` distinct nodes (consecutive segments share their junction node, so state and control are
+continuous by construction), ``y_l`` the lifted variables of the ``L`` check locations, and
+``theta`` the time variables, whose linear map gives the break times, ``T = B theta``:
 
-* fixed fractions (default, ``Mesh(free_breaks=False)``): ``T_k = F_k t_f`` with ``F_k`` the
-  mesh's cumulative segment fractions — as in GPOPS-II and dymos. With one segment
-  ``theta = t_f``; with ``S > 1`` segments ``theta = [h_1, ..., h_S, t_f]``: every segment's
-  duration is a variable of its own, tied to ``t_f`` by a linear row ``h_k - s_k t_f = 0``
-  (``s_k`` its share). The NLP is the same; its sparsity is not. With ``t_f`` in every defect
-  row (``h_k / 2 f``) the Jacobian has one dense column, coupling every segment's KKT block to
-  every other's; with the durations, each block holds its own ``h_k`` and ``t_f`` meets only the
-  ``S`` tie rows. Measured on fixed meshes of 15 points per segment from the position guess
-  (``bench/results/psem_scaling.md``): over the first 30 IPOPT iterations 0.58-1.07x the time
-  per iteration at 3-24 segments; over whole solves on random_columns 0.12 -> 0.053 s at 6
-  segments and 0.38 -> 0.13 s at 12, where the solve now converges (214 iterations; before, it
-  stopped at the 60 s cap). The late iterations that slowed down at 24 and 48 segments were
-  MUMPS delaying pivots under a scaling kept from the solve's first KKT matrix, which
-  :data:`~jaxtraj.ocp.MULTI_SEGMENT_OPTIONS` (``mumps_scaling``) now recomputes at every factorisation;
-* free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``.
+* fixed fractions (default): ``T_k = F_k t_f``, as in GPOPS-II and dymos; with ``S > 1``
+  segments ``theta = [h_1, ..., h_S, t_f]``, each duration tied to ``t_f`` by a linear row, so
+  that no Jacobian column is dense;
+* free break times (``Mesh(free_breaks=True)``): ``theta = [T_1, ..., T_S]``, each segment
+  keeping ``min_fraction`` of the flight. Not the default: the optimiser collapses segments,
+  which ill-conditions the differentiation matrices.
 
-Where we differ from free break times, and why: with them the NLP lets a segment shrink to
-nothing. Measured on 4 x 15 PSEM from the position guess, the optimiser drives segments to
-0.01–0.04 s (of a 3–11 s flight), where ``2 / h_k`` scales the differentiation matrix by up to
-200 and IPOPT needs 150–1000 iterations (simple2 and random_columns, every time weight tried).
-With fixed fractions the segments are placed by the mesh refinement, which is what it is for.
-Consecutive segments share their junction node, so state and control are continuous by
-construction and no linking rows are needed.
+Rows of ``g(z)``, in order: (1) collocation defects ``sum_l D_k[i, l] x_{k,l} - h_k / 2 f``;
+(2) path rows at the nodes of the row mask, within :attr:`OCP.nlp_path_bounds
+<jaxtraj.OCP.nlp_path_bounds>`; (3) check rows ``h_r(y_l)`` between the nodes
+(:mod:`jaxtraj.ocp._checks`); (4) lifting rows ``y_l - sum_j l_j(tau) w_{k,j}[lifted] = 0``, so a
+check location's interpolation weights appear once, not once per check row; (5) bound rows on
+the interpolant between the nodes, linear with constant entries; (6) for ``S > 1``, the time
+rows. Objective: ``sum_k h_k / 2 sum_i w^{CC}_{k,i} L(x_{k,i}, u_{k,i}) + rho T_S``
+(Clenshaw–Curtis weights).
 
-Constraints ``g(z)``, in this order:
-
-1. collocation defects, one block per collocation point ``p = (k, i)`` (junction nodes are
-   collocated by both of their segments): ``sum_l D_k[i, l] x_{k,l} - h_k / 2 f(x_{k,i}, u_{k,i})``;
-2. path constraints ``h_r(x_j, u_j)`` at the nodes, for the ``(j, r)`` of the row mask (all
-   by default; row-major order), within :attr:`OCP.nlp_path_bounds <jaxtraj.OCP.nlp_path_bounds>`
-   (the path bounds tightened by ``path_backoff``, none by default);
-3. check rows ``h_r(y_l)`` between the nodes (see :mod:`jaxtraj.ocp._checks`; none by default),
-   in the lifted variables of their location ``l = (k, tau)``, within the same bounds;
-4. the lifting rows ``y_l - sum_j l_j(tau) w_{k,j}[lifted] = 0``: ``y_l`` is segment ``k``'s
-   interpolant at ``tau``, in the node variables the path rows read (positions, for obstacles).
-   The NLP is the same as with ``h_r`` of the interpolant itself; its sparsity is not. There a
-   check row held an entry for every node of its segment (``N_k`` x the row's pattern), and
-   every row checked at one location repeated them; lifted, a location's ``n_y`` lifting rows
-   hold them once and each check row holds only its pattern in ``y_l``. Measured on orchard's
-   first solve (PSM, 15 points, 110 boxes at 14 locations): 78 195 Jacobian nonzeros, of which
-   69 300 were the check rows';
-5. bound rows ``x_lower <= sum_j l_j(tau) w_{k,j}[i] <= x_upper`` between the nodes (none by
-   default; :class:`~jaxtraj.ocp.CheckPoints` whose ``row`` is the node variable ``i``): a
-   state or control bound on the segment's interpolant, where the dense check found it broken
-   (:mod:`jaxtraj.ocp._refine`). They are linear in the node values, so their Jacobian entries
-   are the constant interpolation weights and they add nothing to the Hessian or the kernels;
-6. for ``S > 1``, the time rows (linear): with fixed fractions the duration ties
-   ``h_k - s_k t_f = 0``; with free break times every segment keeps a share of the flight,
-   ``h_k - min_fraction * T_S >= 0`` (they keep the break times ordered and stop a segment from
-   collapsing to zero length, where its points would all sit at one instant).
-
-Objective: ``sum_k h_k / 2 sum_i w^{CC}_{k,i} L(x_{k,i}, u_{k,i}) + rho T_S`` (Clenshaw–Curtis
-weights; ``rho`` is the problem's ``time_weight``).
-
-Derivatives are exact (JAX, :mod:`jaxtraj.ocp._kernels`) and structurally sparse. The Jacobian
-pattern is the constant differentiation-matrix entries, per-point ``n_x x n_w`` dynamics
-blocks, the time columns, per-node path blocks, per check row its path block in its location's
-lifted variables, and per lifting row its lifted variable and the lifted entries of its
-segment's nodes; the Hessian of the Lagrangian is block diagonal per node (``n_w x n_w``) plus
-the rows of the break times plus, per check location, the path Hessian's entries in its lifted
-variables. Only those nonzeros are
-handed to IPOPT; no dense Jacobian or Hessian of the whole NLP is formed.
-
-The NLP works in scaled variables ``z = s * z_hat`` with ``s`` powers of two (exact), so
-that fixed boundary values survive the scaling bit for bit; IPOPT's gradient-based scaling
-takes care of the rows.
-
-**No recompilation per mesh.** The only compiled code is the per-node kernels of
-:mod:`jaxtraj.ocp._kernels` (fixed chunk shape, compiled once per problem); everything that depends
-on the mesh — differentiation matrices, quadrature weights, the time border, the sparsity
-patterns — is NumPy here. A new mesh costs its construction (milliseconds), never a compile.
+Derivatives are exact (JAX, :mod:`jaxtraj.ocp._kernels`) and only their structural nonzeros
+reach IPOPT; no dense Jacobian or Hessian is formed. Variables are scaled by powers of two
+(exact), so fixed boundary values survive the scaling bit for bit. Only the per-node kernels are
+compiled (once per problem); everything that depends on the mesh is NumPy here, so a new mesh
+never compiles. Measurements: ``docs/design-decisions.md``, "The transcription".
 """
 
 from __future__ import annotations

@@ -255,7 +255,8 @@ def run_study(
         worlds: world name -> JSON content (:func:`jaxtraj.worlds.generate_world`, or a
             shipped world's file read as JSON).
         out: output directory: ``study.json``, the streamed ``runs.jsonl``.
-        settings, time_weight: as :func:`jaxtraj.uav.run_config`, for every run.
+        settings: as :func:`jaxtraj.uav.run_config`, for every run.
+        time_weight: as :func:`jaxtraj.uav.run_config`, for every run.
         scheduler: ``"serial"`` (in this process), ``"local"`` (a ``LocalCluster`` started and
             stopped here) or the address of a running scheduler (``"tcp://host:8786"``).
         workers: processes of the ``LocalCluster`` (default: one per core).

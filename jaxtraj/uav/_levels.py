@@ -228,7 +228,8 @@ def path_guess(
     Args:
         waypoints: path in metres, ``(K, 2)`` (flown at altitude) or ``(K, 3)``; the first
             and last waypoints are replaced by ``start`` and ``goal`` (3,).
-        start, goal: boundary positions (m), shape ``(3,)``.
+        start: initial position (m), shape ``(3,)``.
+        goal: final position (m), shape ``(3,)``.
         level: how much of the state the guess fills.
         control: also guess thrust and torque (needs ``orientation`` or higher).
         model: speed limit, mass, inertia.

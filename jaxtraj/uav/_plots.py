@@ -289,7 +289,7 @@ def plot_trajectories(results, *, labels=None, columns: int = 3) -> Figure:
     return fig
 
 
-def plot_study(summary, rows) -> Figure:
+def plot_study(summary: list[dict], rows: list[dict]) -> Figure:
     """A study's figure: success rate per guess level with its 95 % interval, and the wall time
     of every run per guess level (box plots, log scale), one colour per method.
 

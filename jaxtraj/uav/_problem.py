@@ -4,108 +4,33 @@ Criterion (paper eqs. 8–9), with fixed targets ``x_f`` (goal hover) and ``u_f 
 
     L = (x~ - x~_f)^T Q (x~ - x~_f) + Q_q (1 - q_w / |q|) + (u - u_f)^T R (u - u_f)
 
-where ``x~ = [r, v, omega]``. The paper's attitude term is ``|1 - q^T q_f|`` with
-``q_f = [1, 0, 0, 0]``; that absolute value is not differentiable where it vanishes (at the
-boundary nodes). For a unit ``q`` with ``q_w >= 0`` it equals ``1 - q_w / |q|``, which is
-smooth, non-negative and invariant to the scale of ``q`` — so the optimiser cannot lower it
-by letting ``|q|`` grow, as it could with the bare ``1 - q_w``.
+where ``x~ = [r, v, omega]``. Where we differ from the paper, and why (the measurements behind
+each: ``docs/design-decisions.md``, "The UAV problem"):
 
-Where we differ from the paper's literal NLP, and why:
-
-* **No unit-norm equality at every node.** Collocating ``q' = 1/2 Gamma(q)^T omega`` at every
-  node already gives ``q_j^T (D q)_j = 0`` (since ``Gamma(q) q = 0``), i.e. ``s = |p|^2 - 1``
-  of the interpolating polynomial ``p`` has ``s' = 0`` at all N nodes; adding ``s = 0`` at all
-  N nodes gives 2N conditions on a polynomial of degree 2N - 2, so ``s == 0``, which only a
-  constant ``p`` satisfies: the literal NLP admits no attitude change and is infeasible for
-  a sideways flight. We impose the norm where ``q`` is not otherwise determined — at the
-  boundary nodes, whose values are fixed — and use ``q / |q|`` in the rotation and the
-  criterion. :func:`quaternion_norm_error` reports the achieved ``max ||q| - 1|``.
-  ``literal_quaternion_norm=True`` builds the paper's form (for the test that shows it fails).
-* **No ``q_w <= 1``, ``|q_i| <= 1`` bounds.** They only restate a unit norm, and ``q_w <= 1``
-  is active at hover (the boundary values), which degenerates IPOPT's barrier. We keep
-  ``q_w >= 0`` (the hemisphere of ``q_f``).
-* **Obstacles** are the unique obstacle cells of the world (the files of ``orchard`` and
-  ``forest`` repeat cells; repeated rows would make the constraint Jacobian rank deficient).
-  2D worlds: the paper's columns, ``(x - x_o)^2 + (y - y_o)^2 >= R^2`` with
-  ``R = r_obs + r_safe``. 3D worlds: not the paper code's circumscribed spheres, which make the
-  shipped worlds' endpoints infeasible, but the occupied cell boxes themselves, merged
-  (:mod:`jaxtraj.worlds.boxes`, which says why): ``D_o(r) - R_o >= 0`` (metres), where ``D_o``
-  is a smooth distance to box ``o`` (:func:`smooth_box_distance`, at most
-  :data:`~jaxtraj.worlds.boxes.SMOOTHING_BOUND` above the exact distance) and
-  ``R_o = required_o + SMOOTHING_BOUND``, so a satisfied row keeps the exact distance; a box
-  relaxed for an endpoint gets at most that endpoint's own smooth distance. The 2D rows are
-  divided by ``2R - c`` (``c`` = :data:`CLEARANCE_TOLERANCE`, 1 mm): the feasible set is
-  unchanged, and the row reads in metres near the keep-out boundary — exactly so at the
-  tolerance, where ``(d^2 - R^2) / (2R - c) = -c`` is ``d = R - c``. So in 2D and 3D the
-  refinement loop's default path tolerance of 1e-3 (constraint units) means "clearance >= -1 mm"
-  (:mod:`jaxtraj.ocp._refine`).
-* **One row for many boxes (3D).** A row per box at every node and check point makes the
-  NLP's inequality count the product of points and boxes (forest's first solve: 57 points x 102
-  boxes = 5814 rows), and IPOPT's time per iteration grows with it, about 25 us per row, each
-  bringing a slack and a multiplier into the KKT system (that solve: 0.148 s per iteration with
-  5814 rows, 0.060 s with 1751). The boxes therefore share one row, the smooth minimum of their
-  excesses ``e_o = D_o - R_o``: ``m(e) = -eps log sum_o exp(-e_o / eps)``, ``eps`` =
-  :data:`~jaxtraj.worlds.boxes.SMOOTHING_M`. It never exceeds ``min_o e_o`` and is at most
-  ``eps log n`` below it (where ``n`` boxes are equally near; ``eps log 2`` = 0.7 mm between
-  two trunks), so a satisfied row keeps every box's distance and costs at most that much of a
-  gap; away from ties it is the nearest box's row. Like a box row it reads the position alone
-  (3 Jacobian entries, a 3 x 3 Hessian block per point). A box that an endpoint is about as near
-  to as its row allows (``e_o < BOX_BACKOFF + eps log n`` there: the relaxed boxes, whose excess
-  is 0 at their endpoint, and any box about as close) keeps a row of its own, so the shared row
-  is at least :data:`BOX_BACKOFF` at both fixed endpoints. Forest's first solve then has 342
-  rows and takes 0.026 s per IPOPT iteration. The twelve 3D plans, run side by side with a row
-  per box: 0.65x the time in all (median plan 53 s against 98 s), 3985 IPOPT iterations against
-  3915, all ok (``bench/results/worlds_3d.md``).
-* **Nearest boxes (3D).** Evaluated over every (padded) box, the shared row costs each node and
-  check point 128 smooth distances and their derivatives, most of which cannot change it: a box
-  more than about ``37 eps`` beyond the nearest adds less than one rounding unit to the smooth
-  minimum. So each point's row sums only its :data:`BOX_NEAREST` nearest shared boxes, chosen
-  in NumPy before each kernel call by their exact excess ``d_o - R_o``
-  (:func:`nearest_boxes`, the problem's :attr:`~jaxtraj.ocp.OCP.path_locals`). The row is the
-  same function: the smooth excess lies within :data:`BOX_ORDER_SLACK` of the exact one that
-  ranks the boxes, so the boxes left out can lower the smooth minimum by at most
-  ``b = eps log(1 + n_left exp(-(g - BOX_ORDER_SLACK) / eps))``, ``g`` the gap between the
-  nearest box and the first one left out, and the row subtracts ``b``. It therefore never lies
-  above the row of every box (a satisfied row keeps every box's distance) and at most ``b``
-  below it. On the shipped worlds ``b`` is below 1e-18 m wherever it was sampled, and the rows
-  and their derivatives agree with every box's to rounding (``tests/worlds/test_boxes.py``).
-  Only where more than :data:`BOX_NEAREST` boxes are about equally near does ``b`` matter, and
-  there it is the small price of a row that stays safe. Per 2000 points near the boxes, the
-  path Hessian kernel took 27-30 ms against 83-113 ms with every box. The twelve 3D plans
-  (``bench/results/worlds_3d.md``), against the code before run right after on the same hour:
-  165 s against 218 s, 3998 IPOPT iterations against 3957 (the rounding moved each plan's
-  iteration path), all 12 under 30 s against 10 (2-core AMD EPYC).
-* **Backoff (3D).** The optimiser imposes a row at the nodes and check points only, and the
-  interpolant bulges between them; the dense check then fails it by a hair (random_spheres:
-  the last solves of a plan hovered at 1.1-1.9 mm of excess, each re-solve's new check row moving
-  the bulge as ``t_f`` grew, until the time ran out). The 3D problems therefore ask the NLP for
-  :data:`BOX_BACKOFF` (3 mm) beyond each box's required distance (``OCP.path_backoff``), capped
-  at the endpoints' own slack so the fixed endpoints stay feasible (a relaxed box: none), while
-  the stop rule still measures the required distance itself. A bulge of up to 4 mm between the
-  constraint points then passes; the required distance is never lowered. 2D problems impose
-  the paper's rows exactly (no backoff).
-* **Padding (no compilation per world).** The compiled node kernels are specialised to the
-  shapes of the problem's parameters, so each new number of obstacles compiled them anew: five
-  kernels, 3-5 s, for each of random_columns, columns, walls, simple2, forest and orchard in
-  turn (2-core AMD EPYC, compilation cache off). The obstacles are therefore padded to
-  :func:`padded_size` (the next power of two, at least :data:`MIN_PADDED`) by obstacles at
-  :data:`FAR_M`, 2D columns and 3D boxes alike, and the own box rows too; the padding rows have
-  no bounds, so :attr:`~jaxtraj.ocp.OCP.path_imposed` leaves them out of every NLP and check.
-  The NLP is the one without them: the same rows, values and first derivatives (2D: bit for
-  bit); the Hessian's sum over the rows, and the 3D smooth minimum, add exact zeros, which
-  moves only the rounding (``tests/uav/test_padding.py``). A world of the same dimension and
-  padded size then compiles nothing.
-* **A lower bound on t_f.** The paper bounds ``t_f`` to ``[0, tf_max]``. Every flight needs
-  ``t_f >= max_i |goal_i - start_i| / v_max`` (the speed bound holds per axis), so this bound is
-  implied and the continuous problem is unchanged. We impose it because at ``t_f = 0`` the
-  criterion vanishes: from a poor guess IPOPT was measured to drive ``t_f`` to zero and stop
-  there, infeasible, at the 1000-iteration limit (simple3, PSEM, multi-segment position guess).
-  ``tf_guess``, the simple guess's final time, is twice that bound (half the speed limit).
-* **Time weight.** The criterion vanishes while the vehicle hovers at the goal, so ``t_f``
-  is a flat direction of the paper's NLP: any hover appended to the manoeuvre is optimal, and
-  PSEM stretches its last segment into one, leaving few nodes on the flight itself. The
-  objective is ``J + rho t_f`` with ``rho`` = :data:`DEFAULT_TIME_WEIGHT`; the reported
-  ``criterion`` is ``J`` alone. ``time_weight=0`` is the paper's problem exactly.
+* **Attitude term** ``1 - q_w / |q|`` for the paper's ``|1 - q^T q_f|``: equal on unit
+  quaternions with ``q_w >= 0``, smooth where it vanishes, not lowered by a growing ``|q|``.
+* **No unit-norm equality at every node**: with the collocated quaternion kinematics it admits
+  only a constant attitude. The norm is fixed at the boundary nodes and ``q / |q|`` is used
+  where ``q`` enters; :func:`quaternion_norm_error` reports ``max ||q| - 1|``.
+  ``literal_quaternion_norm=True`` builds the paper's form.
+* **No ``q_w <= 1``, ``|q_i| <= 1`` bounds** (implied by the norm; active at hover, where they
+  degenerate IPOPT's barrier); ``q_w >= 0`` is kept.
+* **Obstacles**: 2D columns as in the paper, the rows divided by ``2R - c`` so that a path
+  excess of 1e-3 is a clearance of -1 mm; 3D worlds use the occupied cell boxes through a
+  smooth distance (:func:`smooth_box_distance`), not circumscribed spheres, which would put
+  the shipped worlds' endpoints inside the keep-out zone.
+* **One row for many boxes (3D)**: the smooth minimum of the box excesses, over each point's
+  :data:`BOX_NEAREST` nearest boxes (:func:`nearest_boxes`), never above any box's own row; the
+  boxes beside an endpoint keep rows of their own.
+* **Backoff (3D)**: the NLP asks for :data:`BOX_BACKOFF` beyond each box's distance, so the
+  interpolant's bulge between the constraint points passes the stop rule's check of the
+  distance itself.
+* **Padding**: obstacles are padded to :func:`padded_size` by far ones with unbounded rows, so
+  a new world of the same padded size compiles nothing.
+* **A lower bound on t_f**, ``max_i |goal_i - start_i| / v_max``, implied by the speed bound; at
+  ``t_f = 0`` the criterion vanishes and IPOPT was seen to stop there.
+* **Time weight**: the objective is ``J + rho t_f`` (``rho`` = :data:`DEFAULT_TIME_WEIGHT`),
+  since ``t_f`` is a flat direction of the paper's NLP; ``time_weight=0`` is the paper's problem.
 """
 
 from __future__ import annotations
@@ -164,7 +89,7 @@ BOX_BACKOFF = 3 * CLEARANCE_TOLERANCE
 MIN_PADDED = 8
 #: how far (m, on every axis) beyond the world's position bounds the padding obstacles sit
 FAR_M = 1e4
-#: shared boxes whose smooth excess each point's shared row sums (module docstring, "Nearest boxes")
+#: shared boxes whose smooth excess each point's shared row sums (module docstring, "One row for many boxes")
 BOX_NEAREST = 16
 #: bound (m) on how far the smooth excess ``D_o - R_o`` and the exact one ``d_o - R_o`` that ranks
 #: the boxes can differ between two boxes (``D_o - d_o`` lies in ``[-eps / 2, 4.7 eps]``)
@@ -222,7 +147,7 @@ def nearest_boxes(w: np.ndarray, p) -> dict[str, np.ndarray]:
     ``(M, n_w)``: ``box_near`` ``(M, BOX_NEAREST)``, the indices of the shared boxes with the
     smallest exact excess ``d_o - R_o`` (``d_o`` the exact signed distance), and ``box_bound``
     ``(M,)`` (m), the most that the shared boxes left out can lower the smooth minimum
-    (module docstring, "Nearest boxes")."""
+    (module docstring, "One row for many boxes")."""
     position = np.asarray(w, dtype=float)[:, None, :3]
     exact = boxes.signed_distance(position, np.asarray(p["box_centres"])[None], np.asarray(p["box_halves"])[None])
     key = np.where(np.asarray(p["box_shared"]) > 0, exact - np.asarray(p["box_radius"]), np.inf)
@@ -239,7 +164,7 @@ def nearest_boxes(w: np.ndarray, p) -> dict[str, np.ndarray]:
 def _box_constraints(x, u, p):
     """A 3D world's rows, ``(1 + n_own,)`` (m): the smooth minimum over the shared boxes of
     ``D_o - R_o`` (module docstring, "One row for many boxes"), over each point's nearest boxes
-    where :func:`nearest_boxes` has chosen them (``p["box_near"]``; "Nearest boxes"), then
+    where :func:`nearest_boxes` has chosen them (``p["box_near"]``; module docstring), then
     ``D_o - R_o`` of each box with a row of its own (``p["box_own"]``)."""
     eps = p["box_smoothing"]
     position = x[:3]
