@@ -18,5 +18,11 @@ def cpu_model() -> str:
 
 
 def machine() -> str:
-    """``"2-core AMD EPYC (x86_64), Python 3.11.7"``: cores, CPU model, architecture, Python."""
-    return f"{os.cpu_count()}-core {cpu_model()} ({platform.machine()}), Python {platform.python_version()}"
+    """``"2-core AMD EPYC (x86_64), Python 3.11.7, IPOPT backend cyipopt"``: cores, CPU model,
+    architecture, Python, and the IPOPT backend the solves use (:func:`jaxtraj.ocp.ipopt_backend`)."""
+    from jaxtraj.ocp import ipopt_backend
+
+    return (
+        f"{os.cpu_count()}-core {cpu_model()} ({platform.machine()}), Python {platform.python_version()}, "
+        f"IPOPT backend {ipopt_backend()}"
+    )

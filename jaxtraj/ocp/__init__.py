@@ -52,6 +52,7 @@ _EXPORTS = {
     "check_options": "_ipopt",
     "DEFAULT_OPTIONS": "_ipopt",
     "default_options": "_ipopt",
+    "ipopt_backend": "_ipopt",
     "MULTI_SEGMENT_OPTIONS": "_ipopt",
     "IpoptIterate": "_ipopt",
     "OptionError": "_ipopt",
@@ -148,6 +149,7 @@ __all__ = [
     "enable_compilation_cache",
     "initial_point",
     "interval_checks",
+    "ipopt_backend",
     "method_named",
     "next_mesh",
     "nlp_bytes",
@@ -189,6 +191,7 @@ if TYPE_CHECKING:  # the names for static analysis; at run time they load on fir
         OptionError,
         check_options,
         default_options,
+        ipopt_backend,
         run_ipopt,
     )
     from ._kernels import compilation_count, compile_kernels

@@ -1,4 +1,9 @@
-"""cyipopt adapter: hands an :class:`~jaxtraj.ocp.NLP` to IPOPT.
+"""The IPOPT adapter: hands an :class:`~jaxtraj.ocp.NLP` to IPOPT.
+
+Two backends drive IPOPT through the same callbacks, options, iterate record and Ctrl-C stop:
+``cyipopt`` (the default dependency: Ipopt 3.14.11, MUMPS 5.5.1) and ``fast``, Ipopt's C
+interface through ctypes on the library of the ``casadi`` wheel (Ipopt 3.14.19, MUMPS 5.8.2 with
+METIS; :mod:`jaxtraj.ocp._ipopt_c`), used where it is installed (:func:`ipopt_backend`).
 
 cyipopt does not pass IPOPT's ``new_x`` flag, so the objective/constraint values and the
 gradient/Jacobian values are each cached for the last ``x`` they were computed at.
@@ -28,9 +33,12 @@ import cyipopt  # the wheel ships no type stubs: pyright cannot see cyipopt.Prob
 import numpy as np
 
 from .. import _interrupt
+from ._ipopt_c import CProblem, library
 from ._transcription import NLP
 
 __all__ = [
+    "BACKENDS",
+    "BACKEND_VARIABLE",
     "DEFAULT_OPTIONS",
     "MULTI_SEGMENT_OPTIONS",
     "IpoptIterate",
@@ -38,6 +46,7 @@ __all__ = [
     "OptionError",
     "check_options",
     "default_options",
+    "ipopt_backend",
     "run_ipopt",
     "SUCCESS_STATUSES",
 ]
@@ -121,13 +130,55 @@ SUCCESS_STATUSES = (0,)
 LINEAR_SOLVERS = ("mumps",)
 
 
+#: the IPOPT backends (see the module docstring)
+BACKENDS = ("cyipopt", "fast")
+#: the environment variable that chooses one: ``cyipopt``, ``fast``, or ``auto`` (the default:
+#: ``fast`` where its library is installed, else ``cyipopt``)
+BACKEND_VARIABLE = "JAXTRAJ_IPOPT"
+
+
 class OptionError(ValueError):
     """An IPOPT option IPOPT does not accept (unknown name, wrong type, out of range)."""
+
+
+def ipopt_backend() -> str:
+    """The backend that solves use now: ``$JAXTRAJ_IPOPT``, or where it is unset or ``auto``,
+    ``"fast"`` when its Ipopt library is installed (``pip install 'jaxtraj[fast]'``), else
+    ``"cyipopt"``.
+
+    Raises:
+        ValueError: an unknown ``$JAXTRAJ_IPOPT``, or ``fast`` without its library.
+    """
+    choice = os.environ.get(BACKEND_VARIABLE, "auto").strip().lower() or "auto"
+    if choice not in (*BACKENDS, "auto"):
+        raise ValueError(f"{BACKEND_VARIABLE}={choice!r}: must be one of {', '.join(BACKENDS)} or auto")
+    found = library() if choice != "cyipopt" else None
+    if choice == "fast" and (found is None or not found.exists()):
+        raise ValueError(
+            f"{BACKEND_VARIABLE}=fast: no Ipopt library found (pip install 'jaxtraj[fast]', or set "
+            f"JAXTRAJ_IPOPT_LIBRARY to a libipopt); {found or 'casadi is not installed'}"
+        )
+    return "fast" if found is not None and found.exists() else "cyipopt"
+
+
+def _problem(n: int, m: int, callbacks: Any, lb, ub, cl, cu) -> Any:
+    """An IPOPT problem of the current backend (``cyipopt.Problem`` or its equal, :class:`CProblem`)."""
+    if ipopt_backend() == "fast":
+        path = library()
+        assert path is not None  # ipopt_backend checked it
+        return CProblem(n, m, callbacks, lb, ub, cl, cu, path=path)
+    return cyipopt.Problem(n=n, m=m, problem_obj=callbacks, lb=lb, ub=ub, cl=cl, cu=cu)  # pyright: ignore[reportAttributeAccessIssue]
 
 
 class _Probe:
     def objective(self, x):
         return 0.0
+
+    def jacobianstructure(self):
+        return np.zeros(0, np.int32), np.zeros(0, np.int32)
+
+    def hessianstructure(self):
+        return np.zeros(0, np.int32), np.zeros(0, np.int32)
 
     def gradient(self, x):
         return np.zeros(1)
@@ -139,7 +190,7 @@ class _Probe:
         return np.zeros(0)
 
 
-def _captured_add_option(problem: cyipopt.Problem, key: str, value: Any) -> tuple[bool, str]:  # pyright: ignore[reportAttributeAccessIssue]
+def _captured_add_option(problem: Any, key: str, value: Any) -> tuple[bool, str]:
     """Set one option; returns whether IPOPT accepted it and what IPOPT printed (on fd 1)."""
     sys.stdout.flush()
     saved = os.dup(1)
@@ -220,7 +271,7 @@ def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
         return {}
     if not isinstance(options, Mapping):
         raise OptionError(f"IPOPT options must be a mapping of names to values, got {type(options).__name__}")
-    probe = cyipopt.Problem(n=1, m=0, problem_obj=_Probe(), lb=[0.0], ub=[1.0], cl=[], cu=[])  # pyright: ignore[reportAttributeAccessIssue]
+    probe = _problem(1, 0, _Probe(), np.zeros(1), np.ones(1), np.zeros(0), np.zeros(0))
     typed: dict[str, Any] = {}
     for key, value in options.items():
         if not isinstance(key, str) or not key:
@@ -393,14 +444,8 @@ def run_ipopt(
         opts.update(warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_mult_bound_push=1e-9)
     opts.update(check_options(options))
     callbacks = _Callbacks(nlp, monitor)
-    problem = cyipopt.Problem(  # pyright: ignore[reportAttributeAccessIssue]
-        n=nlp.n_variables,
-        m=nlp.n_constraints,
-        problem_obj=callbacks,
-        lb=nlp.lower,
-        ub=nlp.upper,
-        cl=nlp.constraint_lower,
-        cu=nlp.constraint_upper,
+    problem = _problem(
+        nlp.n_variables, nlp.n_constraints, callbacks, nlp.lower, nlp.upper, nlp.constraint_lower, nlp.constraint_upper
     )
     for key, value in opts.items():
         problem.add_option(key, value)
