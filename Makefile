@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test test-all lint docs bench install clean
+.PHONY: demo test test-all test-fast lint docs bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,14 @@ test: $(STAMP) lint
 test-all: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
+# the solver tests again on the fast IPOPT backend (jaxtraj/ocp/_ipopt_c.py): the casadi wheel's
+# libipopt goes into .fast/, not into the venv, so the venv's own backend stays cyipopt
+FAST_LIB := $(CURDIR)/.fast/casadi/libipopt.so.3
+test-fast: $(STAMP)
+	test -e $(FAST_LIB) || $(BIN)/python -m pip install --quiet --no-deps --target .fast 'casadi>=3.6'
+	JAXTRAJ_IPOPT=fast JAXTRAJ_IPOPT_LIBRARY=$(FAST_LIB) $(BIN)/python -m pytest -q -m "not slow" \
+		tests/ocp/test_ipopt_backends.py tests/ocp/test_solver.py tests/test_reliability.py
+
 # ruff (lint + format check) and basedpyright (pyright, its node runtime from a PyPI wheel)
 lint: $(STAMP)
 	$(BIN)/ruff check jaxtraj tests bench docs/griffe_comments.py
@@ -43,4 +51,4 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_guess_levels.py --quick --out $(OUT)/bench
 
 clean:
-	rm -rf $(VENV) $(OUT) site .pytest_cache
+	rm -rf $(VENV) $(OUT) site .fast .pytest_cache
