@@ -42,6 +42,7 @@ nav:
           - 3D worlds: bench-results/worlds_3d.md
           - Textbook suite: bench-results/textbook.md
           - Against CasADi: bench-results/vs_casadi.md
+          - IPOPT backends: bench-results/backends.md
           - CasADi from the simple guess: bench-results/vs_casadi_simple.md
           - Start-up: bench-results/startup.md
           - PSEM scaling: bench-results/psem_scaling.md

@@ -50,7 +50,8 @@ _INTERMEDIATE = ctypes.CFUNCTYPE(
     _Bool, _Index, _Index, _Number, _Number, _Number, _Number, _Number, _Number, _Number, _Number, _Index, c_void_p
 )
 
-#: IPOPT's messages per return status, as cyipopt words them (so both backends say the same)
+#: IPOPT's messages per return status, as cyipopt words them, so that both backends say the same
+#: (a status cyipopt has no message for, such as -5, becomes its name in :mod:`jaxtraj.ocp._ipopt`)
 STATUS_MESSAGES = {
     0: "Algorithm terminated successfully at a locally optimal point, satisfying the convergence tolerances "
     "(can be specified by options).",
@@ -63,10 +64,9 @@ STATUS_MESSAGES = {
     "false, i.e., the user code requested a premature termination of the optimization.",
     6: "Feasible point for square problem found.",
     -1: "Maximum number of iterations exceeded (can be specified by an option).",
-    -2: "Restoration phase failed, algorithm doesn't know how to continue.",
+    -2: "Restoration phase failed, algorithm doesn't know how to proceed.",
     -3: "An unrecoverable error occurred while Ipopt tried to compute the search direction.",
     -4: "Maximum CPU time exceeded.",
-    -5: "Maximum wallclock time exceeded.",
     -10: "Problem has too few degrees of freedom.",
     -11: "Invalid problem definition.",
     -12: "Invalid option encountered.",
@@ -75,7 +75,7 @@ STATUS_MESSAGES = {
     -100: "Some uncaught Ipopt exception encountered.",
     -101: "Unknown Exception caught in Ipopt.",
     -102: "Not enough memory.",
-    -199: "Unknown Exception caught in Ipopt.",
+    -199: "An unknown internal error occurred. Please contact the Ipopt authors through the mailing list.",
 }  # fmt: skip
 
 
@@ -270,6 +270,6 @@ class CProblem:
             raise error
         info = {
             "x": x, "g": g, "obj_val": float(obj[0]), "mult_g": mult_g, "mult_x_L": mult_l, "mult_x_U": mult_u,
-            "status": int(status), "status_msg": STATUS_MESSAGES.get(int(status), f"IPOPT status {int(status)}"),
+            "status": int(status), "status_msg": STATUS_MESSAGES.get(int(status), "Unknown status"),
         }  # fmt: skip
         return x, info
