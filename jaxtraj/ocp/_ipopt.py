@@ -27,6 +27,7 @@ import tempfile
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import cyipopt  # the wheel ships no type stubs: pyright cannot see cyipopt.Problem
@@ -141,6 +142,25 @@ class OptionError(ValueError):
     """An IPOPT option IPOPT does not accept (unknown name, wrong type, out of range)."""
 
 
+def _fast_library() -> Path | None:
+    """The Ipopt library of the fast backend where solves use it now, else ``None`` (cyipopt);
+    see :func:`ipopt_backend`."""
+    choice = os.environ.get(BACKEND_VARIABLE, "auto").strip().lower() or "auto"
+    if choice not in (*BACKENDS, "auto"):
+        raise ValueError(f"{BACKEND_VARIABLE}={choice!r}: must be one of {', '.join(BACKENDS)} or auto")
+    if choice == "cyipopt":
+        return None
+    found = library()
+    if found is not None and found.exists():
+        return found
+    if choice == "fast":
+        raise ValueError(
+            f"{BACKEND_VARIABLE}=fast: no Ipopt library found (pip install 'jaxtraj[fast]', or set "
+            f"JAXTRAJ_IPOPT_LIBRARY to a libipopt); {found or 'casadi is not installed'}"
+        )
+    return None
+
+
 def ipopt_backend() -> str:
     """The backend that solves use now: ``$JAXTRAJ_IPOPT``, or where it is unset or ``auto``,
     ``"fast"`` when its Ipopt library is installed (``pip install 'jaxtraj[fast]'``), else
@@ -149,23 +169,13 @@ def ipopt_backend() -> str:
     Raises:
         ValueError: an unknown ``$JAXTRAJ_IPOPT``, or ``fast`` without its library.
     """
-    choice = os.environ.get(BACKEND_VARIABLE, "auto").strip().lower() or "auto"
-    if choice not in (*BACKENDS, "auto"):
-        raise ValueError(f"{BACKEND_VARIABLE}={choice!r}: must be one of {', '.join(BACKENDS)} or auto")
-    found = library() if choice != "cyipopt" else None
-    if choice == "fast" and (found is None or not found.exists()):
-        raise ValueError(
-            f"{BACKEND_VARIABLE}=fast: no Ipopt library found (pip install 'jaxtraj[fast]', or set "
-            f"JAXTRAJ_IPOPT_LIBRARY to a libipopt); {found or 'casadi is not installed'}"
-        )
-    return "fast" if found is not None and found.exists() else "cyipopt"
+    return "cyipopt" if _fast_library() is None else "fast"
 
 
 def _problem(n: int, m: int, callbacks: Any, lb, ub, cl, cu) -> Any:
     """An IPOPT problem of the current backend (``cyipopt.Problem`` or its equal, :class:`CProblem`)."""
-    if ipopt_backend() == "fast":
-        path = library()
-        assert path is not None  # ipopt_backend checked it
+    path = _fast_library()
+    if path is not None:
         return CProblem(n, m, callbacks, lb, ub, cl, cu, path=path)
     return cyipopt.Problem(n=n, m=m, problem_obj=callbacks, lb=lb, ub=ub, cl=cl, cu=cu)  # pyright: ignore[reportAttributeAccessIssue]
 

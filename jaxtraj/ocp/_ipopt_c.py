@@ -179,17 +179,32 @@ class CProblem:
     # The callbacks: IPOPT's arrays are views, written in place. An exception stops the solve
     # (the callback returns false) and is raised again by solve().
     def _guard(self, fn) -> bool:
+        """Run ``fn``; false where it returns false, raised, or an earlier callback raised."""
         if self._error is not None:
             return False
         try:
-            fn()
-            return True
+            return fn() is not False
         except BaseException as exc:  # noqa: BLE001 - re-raised by solve()
             self._error = exc
             return False
 
     def _x(self, x) -> np.ndarray:
         return np.ctypeslib.as_array(x, shape=(self.n,)).copy()
+
+    def _sparse(self, nele, rows, cols, values, pattern: int, compute) -> bool:
+        """A sparse callback: IPOPT first asks for the structure (``values`` null), then for the
+        values; ``pattern``: 0 the Jacobian's, 2 the Hessian's in :attr:`_patterns`."""
+
+        def run():
+            if not nele:
+                return
+            if not values:
+                np.ctypeslib.as_array(rows, shape=(nele,))[:] = self._patterns[pattern]
+                np.ctypeslib.as_array(cols, shape=(nele,))[:] = self._patterns[pattern + 1]
+            else:
+                np.ctypeslib.as_array(values, shape=(nele,))[:] = compute()
+
+        return self._guard(run)
 
     def _eval_f(self, n, x, new_x, obj_value, user_data) -> bool:
         def run():
@@ -211,42 +226,21 @@ class CProblem:
         return self._guard(run)
 
     def _eval_jac_g(self, n, x, new_x, m, nele, rows, cols, values, user_data) -> bool:
-        def run():
-            if not nele:
-                return
-            if not values:
-                np.ctypeslib.as_array(rows, shape=(nele,))[:] = self._patterns[0]
-                np.ctypeslib.as_array(cols, shape=(nele,))[:] = self._patterns[1]
-            else:
-                np.ctypeslib.as_array(values, shape=(nele,))[:] = self._obj.jacobian(self._x(x))
-
-        return self._guard(run)
+        return self._sparse(nele, rows, cols, values, 0, lambda: self._obj.jacobian(self._x(x)))
 
     def _eval_h(self, n, x, new_x, obj_factor, m, lagrange, new_lambda, nele, rows, cols, values, user_data) -> bool:
-        def run():
-            if not nele:
-                return
-            if not values:
-                np.ctypeslib.as_array(rows, shape=(nele,))[:] = self._patterns[2]
-                np.ctypeslib.as_array(cols, shape=(nele,))[:] = self._patterns[3]
-            else:
-                multipliers = np.ctypeslib.as_array(lagrange, shape=(self.m,)).copy() if self.m else np.zeros(0)
-                np.ctypeslib.as_array(values, shape=(nele,))[:] = self._obj.hessian(
-                    self._x(x), multipliers, float(obj_factor)
-                )
+        def compute():
+            multipliers = np.ctypeslib.as_array(lagrange, shape=(self.m,)).copy() if self.m else np.zeros(0)
+            return self._obj.hessian(self._x(x), multipliers, float(obj_factor))
 
-        return self._guard(run)
+        return self._sparse(nele, rows, cols, values, 2, compute)
 
     def _intermediate(self, alg_mod, iter_count, obj, inf_pr, inf_du, mu, d_norm, reg, a_du, a_pr, ls, user_data):
-        if self._error is not None:
-            return False
-        try:
-            return bool(
+        return self._guard(
+            lambda: bool(
                 self._obj.intermediate(alg_mod, iter_count, obj, inf_pr, inf_du, mu, d_norm, reg, a_du, a_pr, ls)
             )
-        except BaseException as exc:  # noqa: BLE001 - re-raised by solve()
-            self._error = exc
-            return False
+        )
 
     def solve(
         self, x: np.ndarray, *, lagrange: np.ndarray | None = None, zl: np.ndarray | None = None,
