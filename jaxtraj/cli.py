@@ -520,6 +520,8 @@ def _plan(args, ready: Callable[[], None]) -> int:
     report = result.as_dict()
     stop = result.refinement.stop_reason
     status = "ok" if result.success else f"{'INTERRUPTED' if stop == 'interrupted' else 'FAILED'} (stop: {stop})"
+    if result.refinement.detail:
+        status += f" ({result.refinement.detail})"
     print(
         f"{world.name}: {status} J={report['criterion']:.6g} eps_a,max={report['abs_error_max']:.3g} "
         f"iterations={report['refinement_iterations']} sum viol={report['sum_violation']:.3g} "

@@ -65,12 +65,20 @@ __all__ = [
     "stop_rule",
     "next_mesh",
     "objective_settled",
+    "divergence",
 ]
 
 #: points every segment gets when a mesh within tolerance fails to converge twice (P_k's minimum)
 MIN_ADDED = 3
 #: closest two bound rows of one variable, in node-interval widths (:meth:`~jaxtraj.ocp.CheckPoints.spaced`)
 BOUND_GAP = 1.0 / 32.0
+#: ``t_f`` within this share of its upper bound, on two solves in a row, after a converged solve
+#: under half of it, has run away from the optimum the loop was refining (:func:`divergence`)
+DIVERGENCE_TF_BAND = 1e-2
+#: an objective this many times the best converged one so far, on two solves in a row, is divergence
+DIVERGENCE_OBJECTIVE_FACTOR = 10.0
+#: a dense bound excess above this (relative to the bound's size), on two solves in a row, is divergence
+DIVERGENCE_BOUND_EXCESS = 1.0
 #: places within NEAR x path_tolerance of violating a row get it too (a row only where the
 #: dense check finds a violation moves the violation to the next interval, solve after solve)
 NEAR = 10.0
@@ -122,6 +130,8 @@ class RefinementSettings:
         objective_tolerance: that relative tolerance; ``None`` (default): ``tolerance`` (the
             UAV's 1e-2: the objective to 1 %; the check rows' placement alone moves a UAV
             plan's objective by up to 0.3 % on one mesh).
+        divergence_stop: end the loop with ``DIVERGED`` as soon as :func:`divergence` finds the
+            solves moving away from an optimum, rather than refining on to a limit.
     """
 
     tolerance: float = 1e-2
@@ -141,6 +151,7 @@ class RefinementSettings:
     bound_tolerance: float = 1e-3
     objective_tolerance: float | None = None
     settle: bool = True
+    divergence_stop: bool = True
 
     def __post_init__(self) -> None:
         for name in (
@@ -157,7 +168,7 @@ class RefinementSettings:
                 continue  # the problem's own path_margin; the error tolerance
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"{name} must be a number, got {value!r}")
-        for name in ("check_points", "dual_warm_start", "settle"):
+        for name in ("check_points", "dual_warm_start", "settle", "divergence_stop"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
@@ -335,7 +346,9 @@ class Refinement:
             path row is exceeded between the nodes and no check row can fix it), ``BOUNDS`` (the
             same for a state or control bound), ``MAX_ITERATIONS``, ``TIME_LIMIT``,
             ``IPOPT_BUDGET`` (``settings.ipopt_budget`` spent), ``MAX_POINTS`` (no segment can be
-            refined further) or ``INTERRUPTED`` (a stop was requested: Ctrl-C, :mod:`jaxtraj._interrupt`).
+            refined further), ``DIVERGED`` (:func:`divergence`) or ``INTERRUPTED`` (a stop was
+            requested: Ctrl-C, :mod:`jaxtraj._interrupt`).
+        detail: why, in one line, where the reason needs it (``DIVERGED``); empty otherwise.
 
     The last record's ``solution``, ``error`` and ``check`` are the result's; ``success``: the
     stop rule's every condition held.
@@ -343,6 +356,7 @@ class Refinement:
 
     history: list[IterationRecord]
     stop_reason: StopReason
+    detail: str = ""
 
     @property
     def solution(self) -> Solution:
@@ -366,11 +380,13 @@ class Refinement:
         return len(self.history)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain data (JSON-ready): ``success``, ``stop_reason``, ``refinement_iterations`` and the
-        ``history`` (:meth:`IterationRecord.as_dict` each); the solutions are not in it."""
+        """Plain data (JSON-ready): ``success``, ``stop_reason``, ``stop_detail``,
+        ``refinement_iterations`` and the ``history`` (:meth:`IterationRecord.as_dict` each); the
+        solutions are not in it."""
         return {
             "success": self.success,
             "stop_reason": self.stop_reason,
+            "stop_detail": self.detail,
             "refinement_iterations": self.iterations,
             "history": [r.as_dict() for r in self.history],
         }
@@ -471,6 +487,8 @@ def refine(
             break
         mesh, guess, previous = new_mesh, Guess.from_solution(solution), solution
     last = history[-1]
+    if stop_reason is StopReason.DIVERGED:
+        return Refinement(history, stop_reason, divergence(last, history[:-1]) or "")
     if stop_reason not in (StopReason.TOLERANCE, StopReason.INTERRUPTED) and last.converged(settings):
         if not last.clear(settings):
             stop_reason = StopReason.COLLISION
@@ -516,6 +534,42 @@ def stop_rule(
     spent = record.nlp_iterations + sum(r.nlp_iterations for r in earlier)
     if settings.ipopt_budget is not None and spent >= settings.ipopt_budget:
         return StopReason.IPOPT_BUDGET
+    if settings.divergence_stop and divergence(record, earlier) is not None:
+        return StopReason.DIVERGED
+    return None
+
+
+def divergence(record: IterationRecord, earlier: Sequence[IterationRecord]) -> str | None:
+    """Why the loop is moving away from an optimum after ``record`` (``earlier``: the records
+    before it), in one line; ``None`` where it is not.
+
+    Refining a mesh corrects the last solution; it does not move the optimum it approximates.
+    Three signs that the solves have left it, each of a run that would otherwise grind to a limit:
+
+    * ``t_f`` is within :data:`DIVERGENCE_TF_BAND` of its upper bound on this solve and the one
+      before, where an earlier converged solve had it under half of that bound (a UAV plan of
+      4 s stretched to the vehicle's 180 s limit, hovering). A jump alone is not enough: plans
+      of the simple world stretched from 4.4 s to 26 s on one mesh and came back to 11 s and a
+      success two meshes later;
+    * the objective is more than :data:`DIVERGENCE_OBJECTIVE_FACTOR` times the smallest
+      positive objective of an earlier converged solve, on this solve and the one before;
+    * the dense bound excess is above :data:`DIVERGENCE_BOUND_EXCESS` of the bound's size on
+      this solve and the one before (the polynomials have left the box).
+    """
+    if not earlier:
+        return None
+    previous, converged = earlier[-1], [r for r in earlier if r.success]
+    tf_max = float(record.solution.problem.tf_bounds[1])
+    pinned = min(record.solution.tf, previous.solution.tf) >= (1.0 - DIVERGENCE_TF_BAND) * tf_max
+    if pinned and any(r.solution.tf < 0.5 * tf_max for r in converged):
+        start = next(r.solution.tf for r in converged if r.solution.tf < 0.5 * tf_max)
+        return f"t_f ran from {start:.3g} s to its upper bound {tf_max:.3g} s and stayed there"
+    best = min((r.objective for r in converged if r.objective > 0), default=math.inf)
+    if min(record.objective, previous.objective) > DIVERGENCE_OBJECTIVE_FACTOR * best:
+        return f"the objective grew from {best:.4g} to {previous.objective:.4g} and {record.objective:.4g}"
+    if min(record.bound_excess, previous.bound_excess) > DIVERGENCE_BOUND_EXCESS:
+        worst = record.check.worst_bound
+        return "two solves in a row leave a bound by more than its size" + (f" ({worst})" if worst else "")
     return None
 
 

@@ -34,6 +34,9 @@ class StopReason(StrEnum):
     IPOPT_BUDGET = "ipopt_budget"
     #: refinement: no segment above tolerance can be refined further
     MAX_POINTS = "max_points"
+    #: refinement: the solves are moving away from an optimum, not towards one
+    #: (:func:`jaxtraj.ocp.divergence` says why)
+    DIVERGED = "diverged"
     #: a stop was requested (Ctrl-C, :mod:`jaxtraj._interrupt`)
     INTERRUPTED = "interrupted"
 
@@ -56,5 +59,6 @@ _MESSAGES = {
     StopReason.TIME_LIMIT: "FAILED (time limit reached)",
     StopReason.IPOPT_BUDGET: "FAILED (IPOPT iteration budget spent)",
     StopReason.MAX_POINTS: "FAILED (no segment can be refined further)",
+    StopReason.DIVERGED: "FAILED (diverging)",
     StopReason.INTERRUPTED: "INTERRUPTED",
 }

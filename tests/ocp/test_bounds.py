@@ -180,6 +180,45 @@ def test_stop_rule_asks_for_a_settled_objective(energy_records):
     assert stop_rule(broken, [], RefinementSettings(time_limit_s=1.0), elapsed_s=2.0) is StopReason.TIME_LIMIT
 
 
+def _fake(tf=4.0, objective=30.0, eps=1e-2, bound_excess=-1.0, success=True):
+    """The fields of an IterationRecord that jt.ocp.divergence reads (t_f in [1, 180] s)."""
+    check = SimpleNamespace(worst_bound=None)
+    solution = SimpleNamespace(tf=tf, problem=SimpleNamespace(tf_bounds=(1.0, 180.0)))
+    return SimpleNamespace(success=success, objective=objective, abs_error_max=eps, bound_excess=bound_excess,
+                           solution=solution, check=check, nlp_iterations=10,
+                           converged=lambda settings: False)  # fmt: skip
+
+
+def test_divergence_sees_solves_that_leave_the_optimum():
+    healthy = [_fake(tf=3.2, objective=33.0, eps=0.15), _fake(tf=3.6, objective=31.3, eps=0.05)]
+    assert jt.ocp.divergence(_fake(tf=4.1, objective=30.5, eps=4e-3), healthy) is None
+    assert jt.ocp.divergence(healthy[0], []) is None
+    # t_f run to its upper bound from a converged 12 s, on two solves in a row: diverging
+    stretched = [_fake(tf=12.0), _fake(tf=43.2), _fake(tf=179.7)]
+    why = jt.ocp.divergence(_fake(tf=179.96, success=False), stretched)
+    assert why == "t_f ran from 12 s to its upper bound 180 s and stayed there"
+    assert jt.ocp.divergence(_fake(tf=179.96), stretched[:2]) is None  # once is not enough
+    assert jt.ocp.divergence(_fake(tf=26.4), [_fake(tf=4.4)]) is None  # a jump alone is not either
+    pinned = [_fake(tf=180.0), _fake(tf=180.0)]  # an optimum at the bound from the start
+    assert jt.ocp.divergence(_fake(tf=180.0), pinned) is None
+    # the objective 10x the best converged one, on two solves in a row (one is not enough)
+    grown = [_fake(objective=30.0), _fake(objective=3030.0, success=False)]
+    why = jt.ocp.divergence(_fake(objective=1.7e6, success=False), grown)
+    assert why == "the objective grew from 30 to 3030 and 1.7e+06"
+    assert jt.ocp.divergence(_fake(objective=1.7e6, success=False), grown[:1]) is None
+    # a bound left by more than its size on two solves in a row
+    left = [_fake(), _fake(bound_excess=1e11)]
+    assert "leave a bound by more than its size" in jt.ocp.divergence(_fake(bound_excess=2.0), left)
+    assert jt.ocp.divergence(_fake(bound_excess=0.5), left) is None
+    # the stop rule ends the loop there unless divergence_stop is off
+    record, earlier = _fake(objective=1.7e6, success=False), grown
+    settings = RefinementSettings()
+    assert stop_rule(record, earlier, settings, elapsed_s=0.0) is StopReason.DIVERGED
+    off = RefinementSettings(divergence_stop=False)
+    assert stop_rule(record, earlier, off, elapsed_s=0.0) is None
+    assert StopReason.DIVERGED.message == "FAILED (diverging)" and not StopReason.DIVERGED.success
+
+
 def test_next_mesh_confirms_a_feasible_mesh_and_resolves_a_broken_one(energy_records):
     coarse, _ = energy_records
     assert next_mesh(PSM(), coarse, [], SETTINGS).points == (11,)  # a quarter more points (at least 3)
