@@ -548,9 +548,9 @@ def divergence(record: IterationRecord, earlier: Sequence[IterationRecord]) -> s
 
     * ``t_f`` is within :data:`DIVERGENCE_TF_BAND` of its upper bound on this solve and the one
       before, where an earlier converged solve had it under half of that bound (a UAV plan of
-      4 s stretched to the vehicle's 180 s limit, hovering). A jump alone is not enough: plans
-      of the simple world stretched from 4.4 s to 26 s on one mesh and came back to 11 s and a
-      success two meshes later;
+      4 s stretched to the vehicle's 180 s limit, hovering). A jump alone is not enough: on the
+      convergence grid, plans of the simple world whose ``t_f`` more than tripled on one mesh
+      ended ``ok`` at 11 s;
     * the objective is more than :data:`DIVERGENCE_OBJECTIVE_FACTOR` times the smallest
       positive objective of an earlier converged solve, on this solve and the one before;
     * the dense bound excess is above :data:`DIVERGENCE_BOUND_EXCESS` of the bound's size on
