@@ -348,7 +348,6 @@ class Refinement:
             ``IPOPT_BUDGET`` (``settings.ipopt_budget`` spent), ``MAX_POINTS`` (no segment can be
             refined further), ``DIVERGED`` (:func:`divergence`) or ``INTERRUPTED`` (a stop was
             requested: Ctrl-C, :mod:`jaxtraj._interrupt`).
-        detail: why, in one line, where the reason needs it (``DIVERGED``); empty otherwise.
 
     The last record's ``solution``, ``error`` and ``check`` are the result's; ``success``: the
     stop rule's every condition held.
@@ -356,7 +355,6 @@ class Refinement:
 
     history: list[IterationRecord]
     stop_reason: StopReason
-    detail: str = ""
 
     @property
     def solution(self) -> Solution:
@@ -373,6 +371,14 @@ class Refinement:
     @property
     def success(self) -> bool:
         return self.solution.success and self.stop_reason is StopReason.TOLERANCE
+
+    @property
+    def detail(self) -> str:
+        """Why the loop stopped, in one line, where the reason needs it (``DIVERGED``:
+        :func:`divergence` of the last record); empty otherwise."""
+        if self.stop_reason is not StopReason.DIVERGED:
+            return ""
+        return divergence(self.history[-1], self.history[:-1]) or ""
 
     @property
     def iterations(self) -> int:
@@ -487,9 +493,9 @@ def refine(
             break
         mesh, guess, previous = new_mesh, Guess.from_solution(solution), solution
     last = history[-1]
-    if stop_reason is StopReason.DIVERGED:
-        return Refinement(history, stop_reason, divergence(last, history[:-1]) or "")
-    if stop_reason not in (StopReason.TOLERANCE, StopReason.INTERRUPTED) and last.converged(settings):
+    if stop_reason not in (StopReason.TOLERANCE, StopReason.INTERRUPTED, StopReason.DIVERGED) and last.converged(
+        settings
+    ):
         if not last.clear(settings):
             stop_reason = StopReason.COLLISION
         elif not last.within_bounds(settings):

@@ -214,6 +214,9 @@ def test_divergence_sees_solves_that_leave_the_optimum():
     record, earlier = _fake(objective=1.7e6, success=False), grown
     settings = RefinementSettings()
     assert stop_rule(record, earlier, settings, elapsed_s=0.0) is StopReason.DIVERGED
+    stopped = jt.ocp.Refinement([*earlier, record], StopReason.DIVERGED)  # the detail the result reports
+    assert stopped.detail == "the objective grew from 30 to 3030 and 1.7e+06"
+    assert jt.ocp.Refinement([*earlier, record], StopReason.MAX_ITERATIONS).detail == ""
     off = RefinementSettings(divergence_stop=False)
     assert stop_rule(record, earlier, off, elapsed_s=0.0) is None
     assert StopReason.DIVERGED.message == "FAILED (diverging)" and not StopReason.DIVERGED.success
